@@ -38,9 +38,11 @@ def check_output(path, *, force: bool = False, inputs: Iterable = ()) -> Path:
             continue
         src = Path(src)
         if src.exists() and out.exists() and os.path.samefile(src, out):
-            raise VrrInputError(f"{out}: refusing to write over the input file; choose another output")
+            raise VrrInputError(
+                f"{out}: refusing to write over the input file; choose another output")
         if not out.exists() and src.resolve() == out.resolve():
-            raise VrrInputError(f"{out}: refusing to write over the input file; choose another output")
+            raise VrrInputError(
+                f"{out}: refusing to write over the input file; choose another output")
     if out.is_dir():
         raise VrrInputError(f"{out}: is a folder; give a file name for the output")
     if out.exists() and not force:
