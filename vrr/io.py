@@ -1,0 +1,382 @@
+"""Image files through OpenImageIO: EXR, PNG, JPEG and TIFF in, atomic linear or sRGB files out.
+
+Reading (:func:`read_image`) returns float32 pixels, the channel names and what the file says about
+itself, including whether its values are display-encoded (sRGB) or linear light. Writing
+(:func:`write_image`, :func:`write_exr_rgbz`) goes through :func:`vrr._files.atomic_write`, so a
+file is never half written, never replaced without ``force`` and never one of the inputs.
+
+Encodings
+---------
+- A file is ``'srgb'`` when its ``oiio:ColorSpace`` is equivalent to sRGB, ``'linear'`` when it is
+  equivalent to linear Rec.709/sRGB; without a recognised colour space, integer files (8/16-bit
+  PNG, JPEG, TIFF) are ``'srgb'`` and floating-point files (EXR, float TIFF, PFM, HDR) ``'linear'``.
+- EXR is written as linear float32 (``half=True``: float16 colour, depth stays float32).
+  PNG and JPEG are written 8-bit, TIFF 16-bit, sRGB-encoded with :func:`vrr.color.encode`
+  (``encoding='linear'`` stores the linear values instead and tags the file so). The values are
+  clipped to [0, 1] only at that last quantisation step; an alpha channel is never encoded.
+- Alpha follows OpenImageIO's convention: associated (premultiplied) in memory.
+
+Scene metadata
+--------------
+:data:`FOV_ATTRIBUTE` (``"vrr:fov_deg"``, a float header attribute) records a scene's
+horizontal field of view in degrees; :func:`write_exr_rgbz` writes it and
+:func:`vrr.scene.load_scene` reads it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from . import color
+from ._files import atomic_write
+from .errors import VrrInputError
+
+#: Header attribute holding a scene's horizontal field of view, degrees (float, 0 < fov < 180).
+FOV_ATTRIBUTE = "vrr:fov_deg"
+
+#: Output file kinds by extension.
+WRITE_FORMATS = {".exr": "exr", ".png": "png", ".tif": "tiff", ".tiff": "tiff",
+                 ".jpg": "jpeg", ".jpeg": "jpeg"}
+
+#: The encoding each output kind gets with ``encoding='auto'``.
+DEFAULT_ENCODING = {"exr": "linear", "png": "srgb", "tiff": "srgb", "jpeg": "srgb"}
+
+WRITE_ENCODINGS = ("auto", "linear", "srgb")
+
+_INTEGER_BASETYPES = {oiio.UINT8: 255, oiio.UINT16: 65535, oiio.UINT32: 2**32 - 1,
+                      oiio.INT8: 127, oiio.INT16: 32767, oiio.INT32: 2**31 - 1}
+
+_COLORSPACE_TAG = {"srgb": "sRGB", "linear": "Linear"}
+
+
+def _same_colorspace(a: str, b: str) -> bool:
+    try:
+        return bool(oiio.equivalent_colorspace(a, b))
+    except AttributeError:  # older bindings
+        return a.lower() == b.lower()
+
+
+def _encoding_of(colorspace: str, integer: bool) -> str:
+    if colorspace:
+        if _same_colorspace(colorspace, "sRGB"):
+            return "srgb"
+        if _same_colorspace(colorspace, "Linear") or _same_colorspace(colorspace, "lin_srgb"):
+            return "linear"
+    return "srgb" if integer else "linear"
+
+
+def _open_input(path: Path):
+    config = oiio.ImageSpec()
+    # PFM stores rows bottom to top; OpenImageIO 3.2 only turns them the right way up when asked.
+    config.attribute("pnm:pfmflip", 1)
+    inp = oiio.ImageInput.open(str(path), config)
+    if inp is None:
+        err = oiio.geterror() or "unknown error"
+        raise VrrInputError(
+            f"{path}: cannot read this image ({err}); use an EXR, PNG, JPEG or TIFF file")
+    return inp
+
+
+def read_image(path, *, integer_counts: bool = False) -> tuple[np.ndarray, list[str], dict]:
+    """Read an image file (EXR, PNG, JPEG, TIFF, or anything else OpenImageIO reads).
+
+    Parameters
+    ----------
+    path : path-like
+        The file. Only its first subimage (EXR part) and its full-resolution level are read.
+    integer_counts : bool
+        For integer files, return the stored counts (0…65535 for 16 bits) as float32 instead of
+        values scaled to [0, 1]. Floating-point files are unaffected.
+
+    Returns
+    -------
+    pixels : ndarray, float32, shape (H, W, C)
+        Integer formats scaled to [0, 1] (or counts, see above); floating-point values as stored.
+    channel_names : list of str
+        One name per channel, as in the file (``'R'``, ``'G'``, ``'B'``, ``'A'``, ``'Z'``,
+        ``'Y'`` for grey, layered EXR names such as ``'depth.Z'``).
+    metadata : dict
+        ``format`` (OpenImageIO's format name, e.g. ``'openexr'``, ``'png'``), ``pixel_type``
+        (``'uint8'``, ``'uint16'``, ``'half'``, ``'float'``, …; the widest channel's),
+        ``integer`` (bool), ``encoding`` (``'srgb'`` or ``'linear'``, see the module notes),
+        ``colorspace`` (``oiio:ColorSpace`` or ``''``), ``subimages`` (int) and ``attributes``
+        (every header attribute, name → value).
+
+    Raises
+    ------
+    VrrInputError
+        The file is missing, unreadable, deep, volumetric or empty.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise VrrInputError(f"{path}: no such file; check the path")
+    inp = _open_input(path)
+    try:
+        spec = inp.spec()
+        if spec.deep:
+            raise VrrInputError(f"{path}: deep images are not supported; flatten it first "
+                                "(oiiotool --flatten)")
+        if spec.depth > 1:
+            raise VrrInputError(f"{path}: volume images are not supported; give a 2-D image")
+        if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+            raise VrrInputError(f"{path}: the image is empty ({spec.width}×{spec.height}, "
+                                f"{spec.nchannels} channels); give a non-empty image")
+        formats = list(spec.channelformats) or [spec.format] * spec.nchannels
+        integer = all(t.basetype in _INTEGER_BASETYPES for t in formats)
+        if integer and integer_counts:
+            pixels = inp.read_image(format=spec.format)  # the stored integers
+        else:
+            pixels = inp.read_image(format="float")
+        if pixels is None:
+            err = inp.geterror() or "unknown error"
+            raise VrrInputError(f"{path}: cannot read the pixels ({err}); the file may be "
+                                "truncated or corrupt")
+        attributes = {p.name: p.value for p in spec.extra_attribs}
+        colorspace = spec.get_string_attribute("oiio:ColorSpace", "")
+        subimages = int(spec.get_int_attribute("oiio:subimages", 1))
+        metadata = {
+            "format": inp.format_name(),
+            "pixel_type": str(spec.format),
+            "integer": integer,
+            "encoding": _encoding_of(colorspace, integer),
+            "colorspace": colorspace,
+            "subimages": subimages,
+            "attributes": attributes,
+        }
+        names = list(spec.channelnames)
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, np.newaxis]
+    pixels = pixels.reshape(spec.height, spec.width, spec.nchannels)
+    return np.ascontiguousarray(pixels), names, metadata
+
+
+def _default_channel_names(n: int) -> tuple[str, ...]:
+    return {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}.get(
+        n, tuple(f"channel{i}" for i in range(n)))
+
+
+def _as_hwc(pixels, what: str) -> np.ndarray:
+    arr = np.asarray(pixels)
+    if arr.ndim == 2:
+        arr = arr[:, :, np.newaxis]
+    if arr.ndim != 3 or arr.size == 0:
+        raise ValueError(f"{what}: expected a non-empty H×W or H×W×C array; got shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise ValueError(f"{what}: expected real numbers; got dtype {arr.dtype}")
+    return arr.astype(np.float32, copy=False)
+
+
+def _check_finite(arr: np.ndarray, path, what: str) -> None:
+    if not np.all(np.isfinite(arr)):
+        n_nan = int(np.count_nonzero(np.isnan(arr)))
+        n_inf = int(np.count_nonzero(np.isinf(arr)))
+        raise RuntimeError(f"{path}: refusing to write {what} with {n_nan} NaN and {n_inf} "
+                           "infinite values (a bug upstream of the writer)")
+
+
+def _beyond_half(arr: np.ndarray) -> bool:
+    """True when some value would overflow float16 (OpenEXR half)."""
+    return arr.size > 0 and float(np.max(np.abs(arr))) > float(np.finfo(np.float16).max)
+
+
+def _write_oiio(path: Path, data: np.ndarray, names, channel_types, attributes: dict) -> None:
+    """Write ``data`` (H×W×C, already in the stored value range) to ``path`` in one go."""
+    height, width, nchannels = data.shape
+    widest = oiio.TypeFloat if oiio.TypeFloat in channel_types else channel_types[0]
+    spec = oiio.ImageSpec(width, height, nchannels, widest)
+    spec.channelnames = tuple(names)
+    if len(set(map(str, channel_types))) > 1:
+        spec.channelformats = tuple(channel_types)
+    if "A" in names:
+        spec.alpha_channel = list(names).index("A")
+    if "Z" in names:
+        spec.z_channel = list(names).index("Z")
+    for key, value in attributes.items():
+        spec.attribute(key, value)
+    out = oiio.ImageOutput.create(str(path))
+    if out is None:
+        raise VrrInputError(f"{path}: cannot write this kind of file ({oiio.geterror()}); "
+                            f"use one of {', '.join(WRITE_FORMATS)}")
+    if not out.open(str(path), spec):
+        raise VrrInputError(f"{path}: cannot open for writing ({out.geterror()}); "
+                            "check the folder is writable")
+    ok = out.write_image(np.ascontiguousarray(data))
+    err = out.geterror() if not ok else ""
+    if not out.close() and ok:
+        ok, err = False, out.geterror()
+    if not ok:
+        raise VrrInputError(f"{path}: writing failed ({err or 'unknown error'}); "
+                            "check the disk has room")
+
+
+def _kind_of(path) -> str:
+    suffix = Path(path).suffix.lower()
+    if suffix not in WRITE_FORMATS:
+        raise VrrInputError(f"{path}: cannot write {suffix or 'extension-less'!r} files; "
+                            f"name the output with one of {', '.join(WRITE_FORMATS)}")
+    return WRITE_FORMATS[suffix]
+
+
+def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, half: bool = False,
+                attributes: dict | None = None, force: bool = False, inputs=()) -> Path:
+    """Write linear-light pixels to an image file, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Output file; its extension picks the format: ``.exr``, ``.png``, ``.tif``/``.tiff``,
+        ``.jpg``/``.jpeg``.
+    pixels : array_like, shape (H, W) or (H, W, C)
+        Linear light (any finite values; HDR above 1 is kept in EXR). NaN or inf is a bug
+        upstream and raises ``RuntimeError``.
+    encoding : {'auto', 'linear', 'srgb'}
+        How colour values are stored. ``'auto'``: linear for EXR, sRGB for PNG/TIFF/JPEG.
+        sRGB values go through :func:`vrr.color.encode`; alpha channels are stored unencoded.
+    channel_names : sequence of str, optional
+        Default: Y, YA, RGB or RGBA by channel count.
+    half : bool
+        EXR only: store float16 instead of float32.
+    attributes : dict, optional
+        Extra header attributes (name → float, int or str), e.g. ``{"vrr:fov_deg": 40.0}``.
+    force : bool
+        Replace an existing file (never one of ``inputs``).
+    inputs : iterable of path-like
+        Files the caller read; the output must not be any of them.
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    VrrInputError
+        Unsupported extension, existing file without ``force``, output is an input, bad
+        ``encoding``, more channels than the format holds.
+    RuntimeError
+        ``pixels`` holds NaN or inf.
+    """
+    kind = _kind_of(path)
+    if encoding not in WRITE_ENCODINGS:
+        raise VrrInputError(f"`encoding` must be one of {', '.join(WRITE_ENCODINGS)}; "
+                            f"got {encoding!r}")
+    if half and kind != "exr":
+        raise VrrInputError(f"{path}: `half` only applies to EXR output; drop it or write .exr")
+    data = _as_hwc(pixels, f"{path}: `pixels`")
+    _check_finite(data, path, "pixels")
+    nchannels = data.shape[2]
+    names = tuple(channel_names) if channel_names is not None else \
+        _default_channel_names(nchannels)
+    if len(names) != nchannels:
+        raise ValueError(f"{path}: {len(names)} channel names for {nchannels} channels")
+    if kind == "jpeg" and nchannels not in (1, 3):
+        raise VrrInputError(f"{path}: JPEG holds 1 or 3 channels, not {nchannels}; "
+                            "write PNG, TIFF or EXR instead")
+    enc = DEFAULT_ENCODING[kind] if encoding == "auto" else encoding
+    colour_idx = [i for i, n in enumerate(names) if n.rsplit(".", 1)[-1] not in ("A", "Z")]
+    stored = data.copy()
+    stored[..., colour_idx] = color.encode(data[..., colour_idx], enc)
+    attrs = {"oiio:ColorSpace": _COLORSPACE_TAG[enc]}
+    if kind == "exr":
+        attrs["compression"] = "zip"
+        ctype = oiio.TypeHalf if half else oiio.TypeFloat
+        if half:
+            if _beyond_half(stored):
+                raise VrrInputError(f"{path}: values beyond float16's range (±65504) for "
+                                    "`half`; write float32 EXR instead")
+        channel_types = [ctype] * nchannels
+    else:
+        maxval, ctype, dtype = ((65535, oiio.TypeUInt16, np.uint16) if kind == "tiff"
+                                else (255, oiio.TypeUInt8, np.uint8))
+        if kind == "jpeg":
+            attrs["Compression"] = "jpeg:95"
+        stored = np.rint(np.clip(stored, 0.0, 1.0) * maxval).astype(dtype)
+        channel_types = [ctype] * nchannels
+    attrs.update(attributes or {})
+
+    def write(tmp: Path) -> None:
+        _write_oiio(tmp, stored, names, channel_types, attrs)
+
+    return atomic_write(path, write, force=force, inputs=inputs)
+
+
+def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = None,
+                   half: bool = False, force: bool = False, inputs=()) -> Path:
+    """Write a scene as one EXR: linear colour (R, G, B or Y), optional A, and depth Z in metres.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.exr`` file.
+    rgb : array_like, shape (H, W, 3), (H, W, 1) or (H, W)
+        Linear light, finite. One channel is written as ``Y`` (a monochrome scene).
+    depth_m : array_like, shape (H, W)
+        Metres along the optical axis, > 0; ``+inf`` (infinitely far) is allowed, NaN is not.
+    alpha : array_like, shape (H, W), optional
+        Coverage, written as ``A``.
+    fov_deg : float, optional
+        Horizontal field of view, degrees, 0 < fov < 180; stored as :data:`FOV_ATTRIBUTE`.
+    half : bool
+        Store colour and alpha as float16; depth always stays float32.
+    force, inputs
+        As for :func:`write_image`.
+
+    Raises
+    ------
+    RuntimeError
+        Non-finite colour or alpha, or depth that is NaN or ≤ 0 (a bug upstream).
+    VrrInputError
+        Not an ``.exr`` name, ``fov_deg`` out of range, or as for :func:`vrr._files.check_output`.
+    """
+    if _kind_of(path) != "exr":
+        raise VrrInputError(f"{path}: scenes with depth are written as EXR; name it .exr")
+    colour_px = _as_hwc(rgb, f"{path}: `rgb`")
+    if colour_px.shape[2] not in (1, 3):
+        raise ValueError(f"{path}: `rgb` must have 1 or 3 channels; got {colour_px.shape[2]}")
+    height, width = colour_px.shape[:2]
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if depth.shape != (height, width):
+        raise ValueError(f"{path}: `depth_m` shape {depth.shape} does not match the colour "
+                         f"image's {(height, width)}")
+    _check_finite(colour_px, path, "colour")
+    if np.any(np.isnan(depth)) or np.any(depth <= 0):
+        raise RuntimeError(f"{path}: refusing to write depth that is NaN or ≤ 0 "
+                           "(a bug upstream of the writer)")
+    planes = [colour_px]
+    names = ["R", "G", "B"] if colour_px.shape[2] == 3 else ["Y"]
+    if alpha is not None:
+        a = np.asarray(alpha, dtype=np.float32)
+        if a.shape != (height, width):
+            raise ValueError(f"{path}: `alpha` shape {a.shape} does not match {(height, width)}")
+        _check_finite(a, path, "alpha")
+        planes.append(a[:, :, np.newaxis])
+        names.append("A")
+    planes.append(depth[:, :, np.newaxis])
+    names.append("Z")
+    data = np.concatenate(planes, axis=2)
+    ctype = oiio.TypeHalf if half else oiio.TypeFloat
+    channel_types = [ctype] * (len(names) - 1) + [oiio.TypeFloat]
+    if half and _beyond_half(data[..., :-1]):
+        raise VrrInputError(f"{path}: colour beyond float16's range (±65504) for `half`; "
+                            "write float32 instead")
+    attrs = {"oiio:ColorSpace": "Linear", "compression": "zip"}
+    if fov_deg is not None:
+        fov = float(fov_deg)
+        if not (np.isfinite(fov) and 0.0 < fov < 180.0):
+            raise VrrInputError(f"`fov_deg` must lie strictly between 0 and 180 degrees; "
+                                f"got {fov_deg}")
+        attrs[FOV_ATTRIBUTE] = fov
+
+    def write(tmp: Path) -> None:
+        _write_oiio(tmp, data, names, channel_types, attrs)
+
+    return atomic_write(path, write, force=force, inputs=inputs)
+
+
+__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_exr_rgbz"]
