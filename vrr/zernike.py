@@ -274,14 +274,21 @@ def wavefront(coefficients, x, y, *, derivatives=False):
     With ``derivatives=True`` also returns ∂W/∂x, ∂W/∂y per unit normalised coordinate.
     """
     c = np.asarray(coefficients, dtype=float)
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    shape = x.shape
+    x = x.ravel()
+    y = y.ravel()
+    outs = [np.zeros(x.size) for _ in range(3 if derivatives else 1)]
     j = np.flatnonzero(c)
-    if j.size == 0:
-        z = np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
-        return (z, z.copy(), z.copy()) if derivatives else z
-    res = zernike_basis(j, x, y, derivatives=derivatives)
-    if derivatives:
-        return tuple(np.tensordot(c[j], r, axes=1) for r in res)
-    return np.tensordot(c[j], res, axes=1)
+    # Chunks of points keep the basis (modes × points) small for large pupil grids.
+    chunk = max(1, 2**22 // max(j.size, 1))
+    for s in range(0, x.size if j.size else 0, chunk):
+        res = zernike_basis(j, x[s:s + chunk], y[s:s + chunk], derivatives=derivatives)
+        res = res if derivatives else (res,)
+        for out, r in zip(outs, res, strict=True):
+            out[s:s + chunk] = c[j] @ r
+    outs = [o.reshape(shape) for o in outs]
+    return tuple(outs) if derivatives else outs[0]
 
 
 @lru_cache(maxsize=32)

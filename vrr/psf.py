@@ -1,0 +1,318 @@
+"""Point-spread functions of an aberrated pupil, computed straight onto the requested pixel grid.
+
+Recipe (ISETBio's ``wvfComputePSF``, see the README): pupil function ``P = A·exp(−2πi·W/λ)``
+sampled with row 0 = +y, PSF = |forward DFT of P|², array centre at pixel ``(N//2, N//2)``. So a
+positive x-tilt (j = 2) moves the PSF towards smaller column index and a positive y-tilt (j = 1)
+towards larger row index. ``view='patient'`` reverses the rows: that is the kernel that blurs an
+image as the patient sees it (column 0 on the patient's left, row 0 at the top).
+
+How the grid is reached without interpolation. The pupil sample spacing ``dx`` is chosen so that
+the PSF's period ``λ/dx`` is a whole number ``L ≥ N`` of output pixels (the aliasing rule: the
+period covers the field). Then the DFT of the pupil lands exactly on the pixel centres, and
+
+- *point-sampled* PSFs are one L×L FFT of the pupil folded onto L×L;
+- *pixel-integrated* PSFs (the default: each pixel holds the energy over its area, so the kernel
+  convolves an image at that pixel pitch) come from the intensity on a q-times finer grid whose
+  spectrum holds the whole OTF unaliased: the OTF is multiplied by the pixel's sinc and the result
+  is sampled at the pixel centres. Exact, not an oversample-and-bin approximation.
+
+Sampling rules enforced (:class:`~vrr.errors.SamplingError` when a request cannot be met):
+
+- the geometric blur (the spot diagram, ±max|∇W| including defocus) plus a diffraction margin of
+  2 λ/D on each side must fit in the field ``size × pixel``;
+- the wavefront phase changes by less than π between pupil samples;
+- at least ``MIN_PUPIL_SAMPLES`` samples span the pupil (a coarser disc is not a disc);
+- the FFT buffers fit the memory budget.
+
+Energy: the returned window sums to 1; when it holds less than 99 % of the PSF's energy a
+:class:`TruncationWarning` says so (the renormalised kernel is then not the true PSF).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from functools import lru_cache
+
+import numpy as np
+import scipy.fft as sfft
+
+from .errors import SamplingError, VrrInputError
+from .zernike import wavefront
+
+#: Radians per arcminute.
+ARCMIN = math.pi / (180.0 * 60.0)
+
+#: Fewest pupil samples across the diameter. Below ~64 the pixelated disc and the sampled
+#: high-order terms drift visibly from the continuous pupil (Airy first zero off by > 0.5 %).
+MIN_PUPIL_SAMPLES = 64
+
+#: Diffraction margin on each side of the geometric blur that the field must also hold, in λ/D.
+DIFFRACTION_MARGIN = 2.0
+
+#: Energy fraction below which a window is reported as truncated.
+TRUNCATION_LIMIT = 0.99
+
+#: Default memory budget for one PSF's FFT buffers, bytes.
+DEFAULT_MAX_MEMORY_BYTES = 4 * 2**30
+
+VIEWS = ("isetbio", "patient")
+
+
+class TruncationWarning(UserWarning):
+    """The PSF window holds less than 99 % of the PSF's energy."""
+
+
+def _check_positive(name, value, unit):
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise VrrInputError(f"`{name}` must be a positive, finite number of {unit}; got {value}")
+    return v
+
+
+@lru_cache(maxsize=16)
+def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
+    """Samples of a disc of diameter ``pupil_mm`` at spacing ``dx_mm`` (origin on a sample).
+
+    Returns (h, rows, cols, x_mm, y_mm, amplitude) for the samples with non-zero amplitude; ``rows``
+    and ``cols`` index an (2h + 1)² array with row 0 = +y and column 0 = −x. Edge samples carry the
+    fraction of their cell inside the disc (7 × 7 sub-samples), which keeps the edge round.
+    """
+    r = pupil_mm / 2.0
+    h = int(math.ceil(r / dx_mm + 0.5)) + 1
+    idx = np.arange(-h, h + 1)
+    xs = idx * dx_mm
+    X, Y = np.meshgrid(xs, -xs)  # row 0 at +y
+    dist = np.hypot(X, Y)
+    amp = (dist <= r).astype(float)
+    edge = np.abs(dist - r) < 0.75 * dx_mm
+    if np.any(edge):
+        sub = (np.arange(7) - 3) / 7.0 * dx_mm
+        sx, sy = np.meshgrid(sub, sub)
+        ex = X[edge][:, None] + sx.ravel()[None, :]
+        ey = Y[edge][:, None] + sy.ravel()[None, :]
+        amp[edge] = np.mean(np.hypot(ex, ey) <= r, axis=1)
+    rows, cols = np.nonzero(amp > 0)
+    x = X[rows, cols]
+    y = Y[rows, cols]
+    a = amp[rows, cols]
+    if sce_rho is not None:
+        a = a * 10.0 ** (-0.5 * sce_rho * (x * x + y * y))
+    for arr in (rows, cols, x, y, a):
+        arr.setflags(write=False)
+    return h, rows, cols, x, y, a
+
+
+@lru_cache(maxsize=16)
+def _wavefront_on_grid(coeff_key: bytes, pupil_mm: float, dx_mm: float, sce_rho):
+    c = np.frombuffer(coeff_key, dtype=float)
+    h, rows, cols, x, y, a = _pupil_grid(pupil_mm, dx_mm, sce_rho)
+    r = pupil_mm / 2.0
+    W = wavefront(c, x / r, y / r)
+    W.setflags(write=False)
+    return W
+
+
+@lru_cache(maxsize=64)
+def _gradient_extent(coeff_key: bytes, pupil_mm: float):
+    """Pupil points (mm) and eye-only wavefront slopes (mrad) on a check grid fit for order ~20."""
+    c = np.frombuffer(coeff_key, dtype=float)
+    r = pupil_mm / 2.0
+    t = np.linspace(-1, 1, 81)
+    X, Y = np.meshgrid(t, t)
+    inside = X**2 + Y**2 <= 1
+    th = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    x = np.concatenate([X[inside], np.cos(th)])
+    y = np.concatenate([Y[inside], np.sin(th)])
+    _, gx, gy = wavefront(c, x, y, derivatives=True)
+    return x * r, y * r, gx / r, gy / r  # mm, mm, µm/mm = mrad
+
+
+def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0) -> float:
+    """Largest wavefront slope max(|∂W/∂x|, |∂W/∂y|) over the pupil, mrad.
+
+    A ray through the pupil point (x, y) lands displaced by ∇W (µm/mm = mrad), so this is the
+    half-width of the spot diagram about the optical axis. Defocus ΔD adds ΔD·(x, y).
+    """
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    x, y, gx, gy = _gradient_extent(c.tobytes(), float(pupil_mm))
+    d = float(defocus_d)
+    return float(max(np.abs(gx + d * x).max(), np.abs(gy + d * y).max()))
+
+
+def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0) -> int:
+    """Smallest odd PSF size (pixels) whose field holds the geometric blur plus the margin."""
+    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d) * 1e-3
+    lam_d = wavelength_nm * 1e-6 / pupil_mm
+    field = 2.0 * g + 2.0 * DIFFRACTION_MARGIN * lam_d
+    n = int(math.ceil(field / (pixel_arcmin * ARCMIN) - 1e-9))
+    return max(1, n + (1 - n % 2))
+
+
+def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d, integrate,
+          max_memory_bytes):
+    """Choose the period L (pixels), the pupil spacing and the fine-grid factor q for one PSF."""
+    a = pixel_arcmin * ARCMIN
+    lam_mm = wavelength_nm * 1e-6
+    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d) * 1e-3
+    field_needed = 2.0 * g + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
+    if size * a < field_needed * (1 - 1e-9):
+        need = required_size(coefficients_um, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
+                             pixel_arcmin=pixel_arcmin, defocus_d=defocus_d)
+        raise SamplingError(
+            f"`size` {size} × {pixel_arcmin:g}′ cannot hold this PSF (defocus {defocus_d:+.3g} D: "
+            f"geometric blur {2 * g / ARCMIN:.1f}′ across plus diffraction); use size ≥ {need} "
+            "or larger pixels")
+    # Period L ≥ size (no aliasing); phase step < π between pupil samples (dx·g < λ/2, with 10 %
+    # margin); at least MIN_PUPIL_SAMPLES across the pupil.
+    L = max(size, math.ceil(2.2 * g / a), math.ceil(MIN_PUPIL_SAMPLES * lam_mm / (pupil_mm * a)))
+    L = sfft.next_fast_len(int(L), real=False)
+    dx = lam_mm / (L * a)
+    h = int(math.ceil(pupil_mm / 2.0 / dx + 0.5)) + 1
+    mp = 2 * h + 1
+    if integrate:
+        q = max(1, math.ceil((2 * mp - 1) / L))
+        P = q * L
+        while sfft.next_fast_len(P) != P:  # keep P a multiple of L and FFT-friendly
+            q += 1
+            P = q * L
+    else:
+        q, P = 1, L
+    need_bytes = 48 * P * P + 40 * mp * mp
+    budget = DEFAULT_MAX_MEMORY_BYTES if max_memory_bytes is None else max_memory_bytes
+    if need_bytes > budget:
+        raise SamplingError(
+            f"this PSF needs {need_bytes / 2**30:.1f} GiB of FFT buffers ({P}² samples: pupil "
+            f"{pupil_mm:g} mm, {size} × {pixel_arcmin:g}′ at {wavelength_nm:g} nm), over the "
+            f"budget of {budget / 2**30:.1f} GiB; use larger pixels, a smaller size or pupil, "
+            "or raise the memory budget")
+    return L, dx, q, P, h
+
+
+def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, size,
+                          defocus_d=0.0, sce_rho=None, integrate=True, view="isetbio",
+                          max_memory_bytes=None, return_energy=False, workers=None):
+    """PSF(s) of a pupil with the given aberrations, on an N×N grid, each summing to 1.
+
+    Parameters
+    ----------
+    coefficients_um : array_like
+        OSA coefficients (µm, j from 0) over *this* pupil, at *this* wavelength (rescaling, tilt
+        policy and chromatic defocus are the caller's: see :meth:`vrr.eye.Eye.psf`).
+    pupil_mm : float
+        Pupil diameter, mm.
+    wavelength_nm : float
+        Wavelength, nm.
+    pixel_arcmin : float
+        Pixel pitch, arcmin.
+    size : int
+        N, pixels per side; the PSF centre is at ``(N//2, N//2)``.
+    defocus_d : float or array_like
+        Added defocus ΔD, diopters (positive = myopic); an array gives a stack.
+    sce_rho : float, optional
+        Stiles–Crawford peakedness ρ, mm⁻² (amplitude 10^(−ρr²/2)); None for no apodisation.
+    integrate : bool
+        True: each pixel holds the energy over its area. False: point samples at pixel centres.
+    view : {'isetbio', 'patient'}
+        Orientation (module docstring).
+    max_memory_bytes : int, optional
+        Budget for the FFT buffers of one PSF (default 4 GiB).
+    return_energy : bool
+        Also return the fraction of the PSF's energy inside the window (before renormalising).
+
+    Returns
+    -------
+    ndarray, float64, shape (N, N) or (len(defocus_d), N, N)
+        Dimensionless, non-negative, each PSF summing to 1.
+    """
+    c = np.ascontiguousarray(coefficients_um, dtype=float).ravel()
+    if not np.all(np.isfinite(c)):
+        raise VrrInputError("`coefficients_um` must be finite numbers (µm); got NaN or inf")
+    pupil_mm = _check_positive("pupil_mm", pupil_mm, "mm")
+    wavelength_nm = _check_positive("wavelength_nm", wavelength_nm, "nm")
+    pixel_arcmin = _check_positive("pixel_arcmin", pixel_arcmin, "arcmin")
+    if int(size) != size or size < 1:
+        raise VrrInputError(f"`size` must be a positive whole number of pixels; got {size}")
+    size = int(size)
+    if view not in VIEWS:
+        raise VrrInputError(f"`view` must be one of {', '.join(map(repr, VIEWS))}; got {view!r}")
+    if sce_rho is not None:
+        sce_rho = float(sce_rho)
+        if not (math.isfinite(sce_rho) and sce_rho >= 0):
+            raise VrrInputError(f"`sce_rho` must be ≥ 0 mm⁻²; got {sce_rho}")
+    dd = np.asarray(defocus_d, dtype=float)
+    if not np.all(np.isfinite(dd)):
+        raise VrrInputError(f"`defocus_d` must be finite diopters; got {defocus_d}")
+    flat = dd.ravel()
+    out = np.empty((flat.size, size, size))
+    energy = np.empty(flat.size)
+    key = c.tobytes()
+    for i, d in enumerate(flat):
+        L, dx, q, P, h = _plan(c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate,
+                               max_memory_bytes)
+        out[i], energy[i] = _one_psf(key, pupil_mm, wavelength_nm, size, float(d), sce_rho,
+                                     L, dx, q, P, h, integrate, workers)
+    low = energy < TRUNCATION_LIMIT
+    if np.any(low):
+        warnings.warn(
+            f"PSF window {size} × {pixel_arcmin:g}′ holds only {energy[low].min():.1%} of the "
+            "energy; the renormalised kernel is not the true PSF (use a larger size)",
+            TruncationWarning, stacklevel=2)
+    if view == "patient":
+        out = out[:, ::-1, :]
+    out = np.ascontiguousarray(out.reshape(dd.shape + (size, size)))
+    if return_energy:
+        return out, energy.reshape(dd.shape)
+    return out
+
+
+def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P, h, integrate,
+             workers):
+    _, rows, cols, x, y, amp = _pupil_grid(pupil_mm, dx, sce_rho)
+    W = _wavefront_on_grid(key, pupil_mm, dx, sce_rho)
+    lam_um = wavelength_nm * 1e-3
+    # ΔD·(x² + y²)/2 µm is the defocus term c₂⁰ += ΔD·r²/(4√3), less its piston.
+    phase = (-2.0 * np.pi / lam_um) * (W + 0.5 * defocus_d * (x * x + y * y))
+    values = amp * np.exp(1j * phase)
+    mp = 2 * h + 1
+    workers = -1 if workers is None else workers
+    idx = np.arange(size) - size // 2
+    # The origin sample goes to index 0 (ifftshift convention), negative offsets wrap.
+    if not integrate:
+        # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly).
+        k = -(-mp // P)
+        big = np.zeros((k * P, k * P), dtype=complex)
+        big[rows, cols] = values
+        big = np.roll(big, (-h, -h), axis=(0, 1))
+        U = sfft.fft2(big.reshape(k, P, k, P).sum(axis=(0, 2)), workers=workers)
+        period = U.real**2 + U.imag**2
+        window = period[np.ix_(idx % P, idx % P)]
+    else:
+        # Pruned 2-D FFT: only the mp pupil rows are transformed along x.
+        part = np.zeros((mp, P), dtype=complex)
+        part[rows, (cols - h) % P] = values
+        full = np.zeros((P, P), dtype=complex)
+        full[(np.arange(mp) - h) % P] = sfft.fft(part, axis=1, workers=workers)
+        U = sfft.fft(full, axis=0, workers=workers, overwrite_x=True)
+        del full, part
+        intensity = U.real**2 + U.imag**2
+        del U
+        # P ≥ 2·mp − 1 holds the whole OTF unaliased; the pixel box multiplies it by sinc(f/L).
+        # Sampling the box-averaged intensity at pixel centres (every q-th fine sample) folds the
+        # spectrum's rows by q; the columns are inverted at full length and then decimated.
+        spec = sfft.rfft2(intensity, workers=workers)
+        del intensity
+        f_r = sfft.fftfreq(P, 1.0 / P)
+        f_c = sfft.rfftfreq(P, 1.0 / P)
+        spec *= np.sinc(f_r / L)[:, None]
+        spec *= np.sinc(f_c / L)[None, :]
+        spec = spec.reshape(q, L, -1).sum(axis=0)
+        spec = sfft.ifft(spec, axis=0, workers=workers) * q
+        period = sfft.irfft(spec, n=P, axis=1, workers=workers)[:, ::q]
+        window = period[np.ix_(idx % L, idx % L)]
+    total = period.sum()
+    window = np.clip(window, 0.0, None)
+    s = window.sum()
+    if not (s > 0 and np.isfinite(s)):
+        raise RuntimeError("PSF computation produced no energy in the window")
+    return window / s, float(s / total)
