@@ -73,6 +73,10 @@ def atomic_write(path, write: Callable[[Path], None], *, force: bool = False,
     fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=out.suffix, dir=out.parent)
     os.close(fd)
     tmp = Path(tmp)
+    # mkstemp creates 0600; give the output the permissions an ordinary new file would get.
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         write(tmp)
         os.replace(tmp, out)

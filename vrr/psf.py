@@ -18,8 +18,8 @@ period covers the field). Then the DFT of the pupil lands exactly on the pixel c
 
 Sampling rules enforced (:class:`~vrr.errors.SamplingError` when a request cannot be met):
 
-- the geometric blur (the spot diagram, ±max|∇W| including defocus) plus a diffraction margin of
-  2 λ/D on each side must fit in the field ``size × pixel``;
+- the geometric blur (the spot diagram of 99.5 % of the rays, ±|∇W| including defocus) plus a
+  diffraction margin of 2 λ/D on each side must fit in the field ``size × pixel``;
 - the wavefront phase changes by less than π between pupil samples;
 - at least ``MIN_PUPIL_SAMPLES`` samples span the pupil (a coarser disc is not a disc);
 - the FFT buffers fit the memory budget.
@@ -125,24 +125,38 @@ def _gradient_extent(coeff_key: bytes, pupil_mm: float):
     x = np.concatenate([X[inside], np.cos(th)])
     y = np.concatenate([Y[inside], np.sin(th)])
     _, gx, gy = wavefront(c, x, y, derivatives=True)
-    return x * r, y * r, gx / r, gy / r  # mm, mm, µm/mm = mrad
+    for arr in (x, y, gx, gy):
+        arr.setflags(write=False)
+    return x * r, y * r, gx / r, gy / r, int(inside.sum())  # mm, mm, µm/mm = mrad
 
 
-def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0) -> float:
-    """Largest wavefront slope max(|∂W/∂x|, |∂W/∂y|) over the pupil, mrad.
+#: Fraction of the rays (by pupil area) whose spot the field must hold. The last few rays at the
+#: rim of a high-order fit can be much steeper than the rest (ISETBio's 10th-order eyes: 30 mrad at
+#: the very edge, against ~5 for 99.5 % of the pupil); their energy is what the truncation warning
+#: reports, while the pupil sampling still follows the steepest slope.
+SPOT_FRACTION = 0.995
 
-    A ray through the pupil point (x, y) lands displaced by ∇W (µm/mm = mrad), so this is the
-    half-width of the spot diagram about the optical axis. Defocus ΔD adds ΔD·(x, y).
+
+def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0, fraction=None):
+    """Half-width of the spot diagram about the optical axis, mrad.
+
+    A ray through the pupil point (x, y) lands displaced by ∇W (µm/mm = mrad); defocus ΔD adds
+    ΔD·(x, y). Returns max(|∂W/∂x|, |∂W/∂y|) over the pupil, or, with ``fraction``, the half-width
+    that holds that fraction of the rays (pupil-area weighted).
     """
     c = np.ascontiguousarray(coefficients_um, dtype=float)
-    x, y, gx, gy = _gradient_extent(c.tobytes(), float(pupil_mm))
+    x, y, gx, gy, n_area = _gradient_extent(c.tobytes(), float(pupil_mm))
     d = float(defocus_d)
-    return float(max(np.abs(gx + d * x).max(), np.abs(gy + d * y).max()))
+    g = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
+    if fraction is None:
+        return float(g.max())
+    return float(np.quantile(g[:n_area], fraction))
 
 
 def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0) -> int:
     """Smallest odd PSF size (pixels) whose field holds the geometric blur plus the margin."""
-    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d) * 1e-3
+    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d,
+                                  fraction=SPOT_FRACTION) * 1e-3
     lam_d = wavelength_nm * 1e-6 / pupil_mm
     field = 2.0 * g + 2.0 * DIFFRACTION_MARGIN * lam_d
     n = int(math.ceil(field / (pixel_arcmin * ARCMIN) - 1e-9))
@@ -155,14 +169,16 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
     a = pixel_arcmin * ARCMIN
     lam_mm = wavelength_nm * 1e-6
     g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d) * 1e-3
-    field_needed = 2.0 * g + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
+    g_spot = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d,
+                                       fraction=SPOT_FRACTION) * 1e-3
+    field_needed = 2.0 * g_spot + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
     if size * a < field_needed * (1 - 1e-9):
         need = required_size(coefficients_um, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
                              pixel_arcmin=pixel_arcmin, defocus_d=defocus_d)
         raise SamplingError(
             f"`size` {size} × {pixel_arcmin:g}′ cannot hold this PSF (defocus {defocus_d:+.3g} D: "
-            f"geometric blur {2 * g / ARCMIN:.1f}′ across plus diffraction); use size ≥ {need} "
-            "or larger pixels")
+            f"geometric blur {2 * g_spot / ARCMIN:.1f}′ across plus diffraction); "
+            f"use size ≥ {need} or larger pixels")
     # Period L ≥ size (no aliasing); phase step < π between pupil samples (dx·g < λ/2, with 10 %
     # margin); at least MIN_PUPIL_SAMPLES across the pupil.
     L = max(size, math.ceil(2.2 * g / a), math.ceil(MIN_PUPIL_SAMPLES * lam_mm / (pupil_mm * a)))
@@ -316,3 +332,79 @@ def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P
     if not (s > 0 and np.isfinite(s)):
         raise RuntimeError("PSF computation produced no energy in the window")
     return window / s, float(s / total)
+
+
+def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=None, lca=True,
+             keep_tilt=False, sce=False, view="isetbio", integrate=True, **kwargs):
+    """PSFs of an eye for every defocus × wavelength, on one common grid.
+
+    Parameters
+    ----------
+    eye : vrr.eye.Eye
+    pupil_mm : float
+        Pupil diameter, mm (≤ the measured pupil).
+    defocus_d : array_like, shape (n_d,)
+        Added defocus values ΔD, D.
+    wavelengths_nm : array_like, shape (n_w,)
+        Wavelengths, nm; each gets the eye's chromatic defocus re its data wavelength (``lca``).
+    pixel_arcmin : float
+        Pixel pitch, arcmin.
+    size : int, optional
+        Pixels per side; by default the smallest odd size that holds every PSF of the bank.
+    lca, keep_tilt, sce, view, integrate
+        As for :meth:`vrr.eye.Eye.psf`.
+
+    Returns
+    -------
+    ndarray, float64, shape (n_d, n_w, size, size)
+        Each PSF sums to 1. The loop runs over wavelengths outside and defocus inside, so each
+        wavelength's pupil grid and wavefront are built once.
+    """
+    from .stiles_crawford import sce_rho
+
+    dd = np.atleast_1d(np.asarray(defocus_d, dtype=float))
+    wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float))
+    coeffs = [eye.coefficients_for(pupil_mm, wavelength_nm=w, lca=lca, keep_tilt=keep_tilt)
+              for w in wl]
+    if size is None:
+        size = max(required_size(c, pupil_mm=pupil_mm, wavelength_nm=w, pixel_arcmin=pixel_arcmin,
+                                 defocus_d=d) for c, w in zip(coeffs, wl, strict=True) for d in dd)
+    out = np.empty((dd.size, wl.size, size, size))
+    for k, (c, w) in enumerate(zip(coeffs, wl, strict=True)):
+        out[:, k] = psf_from_coefficients(
+            c, pupil_mm=pupil_mm, wavelength_nm=w, pixel_arcmin=pixel_arcmin, size=size,
+            defocus_d=dd, sce_rho=sce_rho(w) if sce else None, view=view, integrate=integrate,
+            **kwargs)
+    return out
+
+
+def channel_psfs(eye, *, pupil_mm, defocus_d, pixel_arcmin, size=None, weights=None,
+                 wavelengths_nm=None, **kwargs):
+    """Per-colour-channel PSFs: the bank weighted over wavelength by the channel sensitivities.
+
+    Parameters
+    ----------
+    eye, pupil_mm, defocus_d, pixel_arcmin, size
+        As for :func:`psf_bank`.
+    weights : array_like, shape (n_channels, n_w), optional
+        Weight of each wavelength in each channel, rows summing to 1. Default: linear-sRGB
+        sensitivities (:func:`vrr.color.srgb_channel_weights`) over 400–700 nm in 10 nm steps.
+    wavelengths_nm : array_like, shape (n_w,), optional
+        The wavelengths the weights refer to, nm.
+
+    Returns
+    -------
+    ndarray, float64, shape (n_d, n_channels, size, size)
+        Each channel's PSF sums to 1.
+    """
+    from .color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
+
+    wl = CHANNEL_WAVELENGTHS_NM if wavelengths_nm is None else np.asarray(wavelengths_nm, float)
+    w = srgb_channel_weights(wl) if weights is None else np.asarray(weights, dtype=float)
+    if w.ndim != 2 or w.shape[1] != wl.size or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise VrrInputError(f"`weights` must be non-negative, shape (channels, {wl.size}); "
+                            f"got shape {w.shape}")
+    w = w / w.sum(axis=1, keepdims=True)
+    bank = psf_bank(eye, pupil_mm=pupil_mm, defocus_d=defocus_d, wavelengths_nm=wl,
+                    pixel_arcmin=pixel_arcmin, size=size, **kwargs)
+    return np.einsum("cw,dwij->dcij", w, bank)
