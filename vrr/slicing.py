@@ -1,0 +1,204 @@
+"""Depth slices in diopters: which pixels each blur slice holds, and with what weight.
+
+Barsky et al.'s *blurring by discrete depth* (Barsky, Horn, Klein, Pang & Yu 2003, §4) cuts a scene
+into slices equally spaced in diopters, because blur is close to linear in diopters, and blurs each
+slice with one kernel. Here the slice centres sit at integer multiples ``k·step_d`` of the defocus
+ΔD (so ΔD = 0, the focus, is a slice, and a plane whose defocus is a multiple of the step is blurred
+by exactly its own kernel), and every pixel is shared between the two slices on either side of its
+defocus by linear interpolation in diopters: a pixel at ``(k + f)·step_d``, 0 ≤ f < 1, puts weight
+``1 − f`` on slice k and ``f`` on slice k + 1. The weights of a pixel sum to 1 and their centroid is
+the pixel's own defocus, so the blur changes smoothly with depth instead of in 1/8 D jumps.
+
+A defocus within a few units of round-off of a slice centre (four machine epsilons of the map's
+dtype, relative) counts as on it, so ``0.3`` with ``step_d=0.1`` lands on slice 3 alone instead
+of leaving a 4·10⁻¹⁶ weight on slice 2.
+
+Storage is sparse: each active slice keeps the row, column and weight of its own pixels (at most
+two entries per pixel over the whole plan, whatever the number of slices) and its bounding box;
+:meth:`Slice.weight_map` makes a dense map of a box on demand. No H×W array per slice is ever held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import VrrInputError
+
+#: Ways to order slices by distance from their defocus. ΔD = A − 1/z grows with the distance z, so
+#: vrr's own defocus maps are "descending": far to near is descending ΔD.
+DEPTH_ORDERS = {
+    "descending": "larger ΔD is farther (ΔD = A − 1/z, vrr's convention)",
+    "ascending": "smaller ΔD is farther (a map holding 1/z − A)",
+}
+
+#: Most slices (from the first to the last, empty ones included) one plan may span; a wider range
+#: almost always means depth in the wrong unit (mm for m) or a zero depth.
+MAX_SLICE_SPAN = 100_000
+
+
+@dataclass(frozen=True, eq=False)
+class Slice:
+    """One active slice: its centre, its pixels and their interpolation weights.
+
+    Attributes
+    ----------
+    index : int
+        k; the slice's centre is ``k·step_d``.
+    defocus_d : float
+        The slice's centre ΔD = ``k·step_d``, diopters.
+    pixel_count : int
+        Pixels with a non-zero weight on this slice.
+    box : tuple of int
+        ``(row0, row1, col0, col1)``, half-open: the bounding box of those pixels.
+    rows, cols : ndarray of int32
+        Frame coordinates of those pixels (not in any particular order).
+    weight : ndarray of float32
+        Their weights, in (0, 1].
+    """
+
+    index: int
+    defocus_d: float
+    pixel_count: int
+    box: tuple[int, int, int, int]
+    rows: np.ndarray = field(repr=False)
+    cols: np.ndarray = field(repr=False)
+    weight: np.ndarray = field(repr=False)
+
+    @property
+    def box_shape(self) -> tuple[int, int]:
+        """(height, width) of :attr:`box`, pixels."""
+        r0, r1, c0, c1 = self.box
+        return r1 - r0, c1 - c0
+
+    def weight_map(self, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """Dense float32 weights over ``box`` (frame coordinates, half-open; default: own box).
+
+        Pixels of the slice outside ``box`` are left out; pixels of ``box`` outside the slice are 0.
+        """
+        r0, r1, c0, c1 = self.box if box is None else (int(v) for v in box)
+        if r1 < r0 or c1 < c0:
+            raise VrrInputError(f"`box` must be (row0, row1, col0, col1) with row0 ≤ row1 and "
+                                f"col0 ≤ col1; got {box}")
+        out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+        rows, cols, weight = self.rows, self.cols, self.weight
+        if box is not None and not (r0 <= self.box[0] and self.box[1] <= r1
+                                    and c0 <= self.box[2] and self.box[3] <= c1):
+            inside = (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+            rows, cols, weight = rows[inside], cols[inside], weight[inside]
+        out[rows - r0, cols - c0] = weight
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class SlicePlan:
+    """The slices a defocus map needs.
+
+    Attributes
+    ----------
+    shape : tuple of int
+        (H, W) of the defocus map.
+    step_d : float
+        Slice spacing, diopters.
+    slices : tuple of Slice
+        The active (non-empty) slices, in ascending ΔD.
+    skipped : tuple of int
+        Indices k of the empty slices between the first and the last active one; they need no
+        kernel and no blur.
+    """
+
+    shape: tuple[int, int]
+    step_d: float
+    slices: tuple[Slice, ...]
+    skipped: tuple[int, ...]
+
+    def far_to_near(self, depth_order: str = "descending") -> tuple[Slice, ...]:
+        """The active slices, farthest first; ``depth_order`` is a key of :data:`DEPTH_ORDERS`.
+
+        The defocus of a slice is a monotonic function of its distance (ΔD = A − 1/z for every
+        pixel of one eye state), so distance order is ΔD order, one way or the other.
+        """
+        if depth_order not in DEPTH_ORDERS:
+            raise VrrInputError(
+                f"`depth_order` must be one of {', '.join(repr(k) for k in DEPTH_ORDERS)}; "
+                f"got {depth_order!r}")
+        return self.slices[::-1] if depth_order == "descending" else self.slices
+
+
+def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
+    """Slice a defocus map into slices at multiples of ``step_d``, with interpolation weights.
+
+    Parameters
+    ----------
+    defocus_d : array_like, shape (H, W)
+        Per-pixel defocus ΔD, diopters (typically A − 1/z); finite real values.
+    step_d : float
+        Slice spacing, diopters, > 0. 1/8 D is about the smallest step a human notices.
+
+    Returns
+    -------
+    SlicePlan
+        Active slices only over the range the scene spans; each pixel's weight split between its
+        two neighbouring slices (weight 1 on a slice whose centre it sits on).
+    """
+    d = np.asarray(defocus_d)
+    if d.ndim != 2 or d.size == 0:
+        raise VrrInputError(f"`defocus_d` must be a non-empty H×W map; got shape {d.shape}")
+    if not (np.issubdtype(d.dtype, np.floating) or np.issubdtype(d.dtype, np.integer)):
+        raise VrrInputError(f"`defocus_d` must hold real numbers (diopters); got dtype {d.dtype}")
+    try:
+        step = float(step_d)
+    except (TypeError, ValueError):
+        raise VrrInputError(f"`step_d` must be a positive number of diopters; got {step_d!r}"
+                            ) from None
+    if not np.isfinite(step) or step <= 0:
+        raise VrrInputError(f"`step_d` must be a positive, finite number of diopters; got {step_d}")
+    finite = np.isfinite(d)
+    if not finite.all():
+        r, c = np.argwhere(~finite)[0]
+        raise VrrInputError(
+            f"`defocus_d` must be finite; got {int((~finite).sum())} NaN/inf values (the first, "
+            f"{d[r, c]}, at row {r}, column {c}); fill missing depth first")
+    height, width = d.shape
+    eps = np.finfo(d.dtype).eps if np.issubdtype(d.dtype, np.floating) else np.finfo(float).eps
+    t = d.astype(np.float64).ravel() / step
+    span = np.ceil(t.max()) - np.floor(t.min()) + 1
+    if not np.isfinite(span) or span > MAX_SLICE_SPAN:
+        raise VrrInputError(
+            f"`defocus_d` spans {d.min():.6g} to {d.max():.6g} D, {span:.3g} slices of "
+            f"`step_d` = {step:g} D, more than {MAX_SLICE_SPAN}; check the depth unit (metres) "
+            f"and zero depths, or raise `step_d`")
+    nearest = np.rint(t)
+    t = np.where(np.abs(t - nearest) <= 4 * eps * np.maximum(1.0, np.abs(t)), nearest, t)
+    below = np.floor(t)
+    frac = t - below
+    below = below.astype(np.int64)
+
+    # Two entries per pixel at most: (k, pixel, 1 − f) and, where f > 0, (k + 1, pixel, f).
+    pixel = np.arange(t.size, dtype=np.int64)
+    upper = frac > 0
+    k_all = np.concatenate([below, below[upper] + 1])
+    p_all = np.concatenate([pixel, pixel[upper]])
+    w_all = np.concatenate([1.0 - frac, frac[upper]]).astype(np.float32)
+    order = np.argsort(k_all, kind="stable")
+    k_all, p_all, w_all = k_all[order], p_all[order], w_all[order]
+    int_t = np.int32 if max(height, width) < 2**31 else np.int64
+    rows = (p_all // width).astype(int_t)
+    cols = (p_all % width).astype(int_t)
+    del p_all, order
+
+    starts = np.flatnonzero(np.r_[True, k_all[1:] != k_all[:-1]])
+    ends = np.r_[starts[1:], k_all.size]
+    row0 = np.minimum.reduceat(rows, starts)
+    row1 = np.maximum.reduceat(rows, starts) + 1
+    col0 = np.minimum.reduceat(cols, starts)
+    col1 = np.maximum.reduceat(cols, starts) + 1
+    slices = tuple(
+        Slice(index=int(k_all[s]), defocus_d=float(k_all[s] * step), pixel_count=int(e - s),
+              box=(int(r0), int(r1), int(c0), int(c1)), rows=rows[s:e], cols=cols[s:e],
+              weight=w_all[s:e])
+        for s, e, r0, r1, c0, c1 in zip(starts, ends, row0, row1, col0, col1, strict=True))
+    active = {sl.index for sl in slices}
+    skipped = tuple(k for k in range(slices[0].index, slices[-1].index + 1) if k not in active)
+    return SlicePlan(shape=(height, width), step_d=step, slices=slices, skipped=skipped)
