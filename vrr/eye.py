@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 import scipy.fft as sfft
@@ -352,7 +353,10 @@ class Eye:
 
 # ---- Strehl and through-focus search on arrays -------------------------------------------------
 
-def _pupil_field(coefficients_um, pupil_mm, wavelength_nm, sce_rho, n_across):
+@lru_cache(maxsize=8)
+def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
+    """Amplitude, wavefront (µm) and r² (mm²) on an n × n pupil grid (row 0 = +y), cached."""
+    c = np.frombuffer(coeff_key, dtype=float)
     r = pupil_mm / 2.0
     t = (np.arange(n_across) - (n_across - 1) / 2.0) / (n_across / 2.0)
     X, Y = np.meshgrid(t, -t)
@@ -361,48 +365,57 @@ def _pupil_field(coefficients_um, pupil_mm, wavelength_nm, sce_rho, n_across):
     if sce_rho is not None:
         amp *= 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y) * r * r)
     W = np.zeros_like(X)
-    W[inside] = wavefront(coefficients_um, X[inside], Y[inside])
-    return amp, W, X * r, Y * r, inside
+    W[inside] = wavefront(c, X[inside], Y[inside])
+    r2 = (X * X + Y * Y) * r * r * inside
+    for a in (amp, W, r2):
+        a.setflags(write=False)
+    return amp, W, r2
 
 
-def _samples_across(coefficients_um, pupil_mm, wavelength_nm, extra_defocus=0.0, cap=1024):
+def _samples_across(coefficients_um, pupil_mm, wavelength_nm, extra_defocus=0.0, cap=512):
     from .psf import geometric_half_width_mrad
 
     g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=extra_defocus)
-    # phase step < π/4 between samples: dx < λ/(8 g)
-    need = 8.0 * g * pupil_mm / (wavelength_nm * 1e-3)
+    # phase step < π/2 between samples at the steepest point: dx < λ/(4 g)
+    need = 4.0 * g * pupil_mm / (wavelength_nm * 1e-3)
     return int(min(cap, max(96, math.ceil(need))))
 
 
-def _peak(amp, phase_um, wavelength_nm, n):
-    """Peak of |DFT(pupil)|² normalised by (Σ amp)²: FFT on a 4× padded grid, then zoom."""
+def _peak(amp, phase_um, wavelength_nm, n, candidates=8):
+    """Peak of |DFT(pupil)|² normalised by (Σ amp)².
+
+    FFT on a 2× padded grid, then each of the ``candidates`` brightest coarse samples is refined by
+    small matrix DFTs zooming in four times (a speckled PSF has several near-equal maxima).
+    """
     lam = wavelength_nm * 1e-3
     U0 = amp * np.exp(-2j * np.pi * phase_um / lam)
-    pad = sfft.next_fast_len(4 * n)
+    pad = sfft.next_fast_len(2 * n)
     F = sfft.fft2(U0, s=(pad, pad), workers=-1)
-    inten = F.real**2 + F.imag**2
-    k = np.unravel_index(np.argmax(inten), inten.shape)
-    # refine around the coarse maximum with a small matrix DFT, twice
-    u = np.fft.fftfreq(pad)[k[0]]
-    v = np.fft.fftfreq(pad)[k[1]]
+    inten = (F.real**2 + F.imag**2).ravel()
+    top = np.argpartition(inten, -candidates)[-candidates:]
+    freqs = np.fft.fftfreq(pad)
     idx = np.arange(n)
-    best = inten[k]
-    step = 1.0 / pad
-    for _ in range(3):
-        off = np.linspace(-step, step, 9)
-        Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
-        Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
-        Z = np.abs(Er @ U0 @ Ec.T) ** 2
-        a, b = np.unravel_index(np.argmax(Z), Z.shape)
-        if Z[a, b] >= best:
-            best = Z[a, b]
-            u, v = u + off[a], v + off[b]
-        step /= 4.0
-    return float(best / amp.sum() ** 2)
+    best = float(inten[top].max())
+    for k in top:
+        u, v = freqs[k // pad], freqs[k % pad]
+        here = inten[k]
+        step = 1.0 / pad
+        for _ in range(4):
+            off = np.linspace(-step, step, 9)
+            Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
+            Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
+            Z = np.abs(Er @ U0 @ Ec.T) ** 2
+            a, b = np.unravel_index(np.argmax(Z), Z.shape)
+            if Z[a, b] >= here:
+                here = Z[a, b]
+                u, v = u + off[a], v + off[b]
+            step /= 4.0
+        best = max(best, float(here))
+    return best / float(amp.sum()) ** 2
 
 
 def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
-                 _max_samples=1024):
+                 _max_samples=512):
     """Strehl ratio of a pupil: max of the PSF over the aberration-free PSF's peak.
 
     Parameters
@@ -423,10 +436,10 @@ def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce
     float
         In (0, 1].
     """
-    n = _samples_across(coefficients_um, pupil_mm, wavelength_nm, defocus_d, _max_samples)
-    amp, W, x, y, _ = _pupil_field(coefficients_um, pupil_mm, wavelength_nm, sce_rho, n)
-    W = W + 0.5 * defocus_d * (x * x + y * y) * (amp > 0)
-    return min(1.0, _peak(amp, W, wavelength_nm, n))
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    n = _samples_across(c, pupil_mm, wavelength_nm, defocus_d, _max_samples)
+    amp, W, r2 = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n)
+    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n))
 
 
 def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
@@ -456,9 +469,9 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
         return strehl_ratio(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm, defocus_d=d,
                             sce_rho=sce_rho, _max_samples=cap)
 
-    vals = np.array([s(d, 160) for d in grid])
+    vals = np.array([s(d, 128) for d in grid])
     i = int(np.argmax(vals))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = minimize_scalar(lambda d: -s(d, 1024), bounds=(a, b), method="bounded",
+    res = minimize_scalar(lambda d: -s(d, 512), bounds=(a, b), method="bounded",
                           options={"xatol": 1e-4})
     return float(res.x)
