@@ -50,6 +50,10 @@ MIN_PUPIL_SAMPLES = 64
 #: Diffraction margin on each side of the geometric blur that the field must also hold, in λ/D.
 DIFFRACTION_MARGIN = 2.0
 
+#: Margin, in λ/D on each side, of the sizes vrr chooses itself (PSF banks): the Airy pattern
+#: holds 99 % of its energy only within a radius of about 20 λ/D (1 − EE ≈ 2/(π v)).
+TAIL_MARGIN = 20.0
+
 #: Energy fraction below which a window is reported as truncated.
 TRUNCATION_LIMIT = 0.99
 
@@ -74,7 +78,8 @@ def _check_positive(name, value, unit):
 def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
     """Samples of a disc of diameter ``pupil_mm`` at spacing ``dx_mm`` (origin on a sample).
 
-    Returns (h, rows, cols, x_mm, y_mm, amplitude) for the samples with non-zero amplitude; ``rows``
+    Returns (h, rows, cols, x_mm, y_mm, amplitude, energy_scale) for the samples with non-zero
+    amplitude; ``rows``
     and ``cols`` index an (2h + 1)² array with row 0 = +y and column 0 = −x. Edge samples carry the
     fraction of their cell inside the disc (7 × 7 sub-samples), which keeps the edge round.
     """
@@ -95,18 +100,23 @@ def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
     rows, cols = np.nonzero(amp > 0)
     x = X[rows, cols]
     y = Y[rows, cols]
-    a = amp[rows, cols]
-    if sce_rho is not None:
-        a = a * 10.0 ** (-0.5 * sce_rho * (x * x + y * y))
+    f = amp[rows, cols]
+    apod = np.ones_like(f) if sce_rho is None else 10.0 ** (-0.5 * sce_rho * (x * x + y * y))
+    a = f * apod
+    # The grey edge carries the continuous pupil's field at low angles (Σ f·A), but only Σ f²A²
+    # of its energy: the rest, the sharp edge's scatter, lies beyond the period. Totals are
+    # therefore scaled to the continuous pupil's energy Σ f·A² (this makes the encircled energy
+    # of the Airy pattern 83.78 % at any sampling, against ~84.6 % unscaled at 64 samples).
+    energy_scale = float(np.sum(f * apod**2) / np.sum(a * a))
     for arr in (rows, cols, x, y, a):
         arr.setflags(write=False)
-    return h, rows, cols, x, y, a
+    return h, rows, cols, x, y, a, energy_scale
 
 
 @lru_cache(maxsize=16)
 def _wavefront_on_grid(coeff_key: bytes, pupil_mm: float, dx_mm: float, sce_rho):
     c = np.frombuffer(coeff_key, dtype=float)
-    h, rows, cols, x, y, a = _pupil_grid(pupil_mm, dx_mm, sce_rho)
+    h, rows, cols, x, y, a, _ = _pupil_grid(pupil_mm, dx_mm, sce_rho)
     r = pupil_mm / 2.0
     W = wavefront(c, x / r, y / r)
     W.setflags(write=False)
@@ -153,12 +163,14 @@ def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0, fract
     return float(np.quantile(g[:n_area], fraction))
 
 
-def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0) -> int:
-    """Smallest odd PSF size (pixels) whose field holds the geometric blur plus the margin."""
+def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0,
+                  margin=DIFFRACTION_MARGIN) -> int:
+    """Smallest odd PSF size (pixels) whose field holds the geometric blur plus ``margin`` λ/D
+    on each side (the sampling rule's minimum by default; :data:`TAIL_MARGIN` holds the tail)."""
     g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d,
                                   fraction=SPOT_FRACTION) * 1e-3
     lam_d = wavelength_nm * 1e-6 / pupil_mm
-    field = 2.0 * g + 2.0 * DIFFRACTION_MARGIN * lam_d
+    field = 2.0 * g + 2.0 * margin * lam_d
     n = int(math.ceil(field / (pixel_arcmin * ARCMIN) - 1e-9))
     return max(1, n + (1 - n % 2))
 
@@ -284,7 +296,7 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
 
 def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P, h, integrate,
              workers):
-    _, rows, cols, x, y, amp = _pupil_grid(pupil_mm, dx, sce_rho)
+    _, rows, cols, x, y, amp, energy_scale = _pupil_grid(pupil_mm, dx, sce_rho)
     W = _wavefront_on_grid(key, pupil_mm, dx, sce_rho)
     lam_um = wavelength_nm * 1e-3
     # ΔD·(x² + y²)/2 µm is the defocus term c₂⁰ += ΔD·r²/(4√3), less its piston.
@@ -326,7 +338,7 @@ def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P
         spec = sfft.ifft(spec, axis=0, workers=workers) * q
         period = sfft.irfft(spec, n=P, axis=1, workers=workers)[:, ::q]
         window = period[np.ix_(idx % L, idx % L)]
-    total = period.sum()
+    total = period.sum() * energy_scale
     window = np.clip(window, 0.0, None)
     s = window.sum()
     if not (s > 0 and np.isfinite(s)):
@@ -350,7 +362,8 @@ def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=Non
     pixel_arcmin : float
         Pixel pitch, arcmin.
     size : int, optional
-        Pixels per side; by default the smallest odd size that holds every PSF of the bank.
+        Pixels per side; by default the smallest odd size that holds every PSF of the bank with
+        its diffraction tail (:data:`TAIL_MARGIN`).
     lca, keep_tilt, sce, view, integrate
         As for :meth:`vrr.eye.Eye.psf`.
 
@@ -368,7 +381,8 @@ def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=Non
               for w in wl]
     if size is None:
         size = max(required_size(c, pupil_mm=pupil_mm, wavelength_nm=w, pixel_arcmin=pixel_arcmin,
-                                 defocus_d=d) for c, w in zip(coeffs, wl, strict=True) for d in dd)
+                                 defocus_d=d, margin=TAIL_MARGIN)
+                   for c, w in zip(coeffs, wl, strict=True) for d in dd)
     out = np.empty((dd.size, wl.size, size, size))
     for k, (c, w) in enumerate(zip(coeffs, wl, strict=True)):
         out[:, k] = psf_from_coefficients(
