@@ -188,21 +188,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _format_warning(message, category, filename, lineno, line=None):
-    return f"vrr: warning: {message}\n"
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"vrr: warning: {message}", file=sys.stderr)
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
-    warnings.formatwarning = _format_warning
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if not getattr(args, "command", None):
-            parser.print_help(sys.stderr)
-            return 2
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # Here a warning is a message to the user (one line on stderr), never an error.
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if not getattr(args, "command", None):
+                parser.print_help(sys.stderr)
+                return 2
+            return int(args.func(args) or 0)
     except VrrInputError as exc:
         print(f"vrr: error: {exc}", file=sys.stderr)
         return 2

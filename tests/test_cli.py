@@ -1,0 +1,157 @@
+"""The `vrr psf` and `vrr eye` command-line contract: outputs, orientation, errors and exit codes."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vrr.cli import main
+from vrr.eye import Eye
+
+EYE = "wavefronts/isetbio_eye2.csv"
+
+pytestmark = pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _psf_args(out, *extra):
+    return ["psf", "--pupil-mm", "3", "--wavelength-nm", "550", "--pixel-arcmin", "0.5",
+            "--size", "41", "--out", str(out), *extra]
+
+
+def test_psf_writes_a_normalised_float64_array(tmp_path, capsys):
+    out = tmp_path / "p.npy"
+    code, _, err = run(capsys, *_psf_args(out, "--eye", EYE))
+    assert code == 0, err
+    psf = np.load(out)
+    assert psf.shape == (41, 41) and psf.dtype == np.float64
+    assert psf.sum() == pytest.approx(1.0)
+    ref = Eye.from_file(EYE).psf(pupil_mm=3.0, wavelength_nm=550.0, pixel_arcmin=0.5, size=41)
+    np.testing.assert_allclose(psf, ref, atol=1e-15)
+
+
+def test_psf_default_eye_is_aberration_free_at_555nm(tmp_path, capsys):
+    a, b, c, d = (tmp_path / f"{k}.npy" for k in "abcd")
+    assert run(capsys, *_psf_args(a))[0] == 0
+    assert run(capsys, *_psf_args(d, "--no-lca"))[0] == 0
+    args = ["psf", "--pupil-mm", "3", "--wavelength-nm", "450", "--pixel-arcmin", "0.5",
+            "--size", "41"]
+    assert run(capsys, *args, "--out", str(b))[0] == 0
+    assert run(capsys, *args, "--no-lca", "--out", str(c))[0] == 0
+    p550, p450, p450_nolca, p550_nolca = (np.load(p) for p in (a, b, c, d))
+    assert p450[20, 20] < 0.5 * p450_nolca[20, 20]  # 0.86 D of chromatic defocus re 555 nm
+    # 550 nm is 0.02 D from the data wavelength: nearly, but not exactly, the no-LCA PSF
+    assert p550[20, 20] == pytest.approx(p550_nolca[20, 20], rel=0.02)
+    assert p550[20, 20] < p550_nolca[20, 20]
+
+
+def test_patient_view_reverses_rows(tmp_path, capsys):
+    a, b = tmp_path / "a.npy", tmp_path / "b.npy"
+    tilt = tmp_path / "tilt.csv"
+    tilt.write_text("# pupil_mm: 3\n# wavelength_nm: 550\n0\n0.1\n0.05\n0\n0\n0.05\n0\n0.1\n")
+    assert run(capsys, *_psf_args(a, "--eye", str(tilt), "--keep-tilt"))[0] == 0
+    assert run(capsys, *_psf_args(b, "--eye", str(tilt), "--keep-tilt", "--view",
+                                  "patient"))[0] == 0
+    np.testing.assert_array_equal(np.load(b), np.load(a)[::-1])
+
+
+def test_existing_output_needs_force_and_stays_untouched(tmp_path, capsys):
+    out = tmp_path / "p.npy"
+    out.write_bytes(b"precious")
+    code, _, err = run(capsys, *_psf_args(out))
+    assert code == 2
+    assert out.read_bytes() == b"precious"
+    assert err.count("\n") == 1 and "--force" in err
+    assert run(capsys, *_psf_args(out, "--force"))[0] == 0
+    assert np.load(out).shape == (41, 41)
+    assert [p.name for p in tmp_path.iterdir()] == ["p.npy"]  # no temporary left behind
+
+
+def test_never_writes_over_its_input(tmp_path, capsys):
+    eye = tmp_path / "eye.npy"
+    eye.write_text("0\n0\n0\n0\n0.1\n")
+    code, _, err = run(capsys, *_psf_args(eye, "--eye", str(eye), "--eye-pupil-mm", "6",
+                                          "--eye-wavelength-nm", "550", "--force"))
+    assert code == 2 and "input" in err
+    assert eye.read_text() == "0\n0\n0\n0\n0.1\n"
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--pupil-mm", "nan"], "--pupil-mm"),
+    (["--pupil-mm", "-3"], "--pupil-mm"),
+    (["--size", "0"], "--size"),
+    (["--size", "ten"], "--size"),
+    (["--pixel-arcmin", "inf"], "--pixel-arcmin"),
+    (["--view", "sideways"], "--view"),
+    (["--pupil-mm", "7", "--eye", EYE], "--pupil-mm 7"),
+    (["--size", "9", "--defocus-d", "5"], "size"),
+    (["--eye", "no/such/file.csv"], "no/such/file.csv"),
+    (["--eye-index", "2"], "--eye"),
+])
+def test_user_errors_are_one_line_exit_2(tmp_path, capsys, argv, needle):
+    base = {"--pupil-mm": "3", "--wavelength-nm": "550", "--pixel-arcmin": "0.5", "--size": "41"}
+    extra = []
+    it = iter(argv)
+    for key in it:
+        val = next(it)
+        if key in base:
+            base[key] = val
+        else:
+            extra += [key, val]
+    args = ["psf"] + [x for kv in base.items() for x in kv] + extra
+    code, out, err = run(capsys, *args, "--out", str(tmp_path / "o.npy"))
+    assert code == 2
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1
+    assert needle in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o.npy").exists()
+
+
+def test_malformed_eye_file(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("0.1\n0.2\nbanana\n")
+    code, _, err = run(capsys, "eye", str(bad), "--pupil-mm", "6", "--eye-pupil-mm", "6",
+                       "--eye-wavelength-nm", "550")
+    assert code == 2 and "bad.csv" in err and "line 3" in err and err.count("\n") == 1
+
+
+def test_eye_json_contract(capsys):
+    code, out, err = run(capsys, "eye", "wavefronts/case_myope_-3D.csv", "--pupil-mm", "6",
+                         "--json")
+    assert code == 0, err
+    s = json.loads(out)
+    for key in ("pupil_mm", "wavelength_nm", "refraction", "paraxial_refraction", "rms_um",
+                "hoa_rms_um", "strehl", "best_focus_d"):
+        assert key in s
+    for r in (s["refraction"], s["paraxial_refraction"]):
+        assert set(r) >= {"M", "J0", "J45", "sphere", "cylinder", "axis"}
+    assert s["best_focus_d"] == pytest.approx(-3.0, abs=0.01)
+    assert 0 < s["strehl"] < 1
+    assert s["pupil_mm"] == 6 and s["wavelength_nm"] == 550
+
+
+def test_eye_from_a_multi_eye_file(capsys):
+    code, out, err = run(capsys, "eye", "wavefronts/sampleZernikeCoeffs.tsv", "--eye-index", "3",
+                         "--eye-pupil-mm", "6", "--eye-wavelength-nm", "550", "--pupil-mm", "4",
+                         "--json")
+    assert code == 0, err
+    assert json.loads(out)["pupil_mm"] == 4
+    code, _, err = run(capsys, "eye", "wavefronts/sampleZernikeCoeffs.tsv", "--eye-pupil-mm", "6",
+                       "--eye-wavelength-nm", "550", "--pupil-mm", "4")
+    assert code == 2 and "--eye-index" in err
+
+
+def test_console_script_runs_and_exits_2_without_traceback(tmp_path):
+    env = dict(os.environ)
+    res = subprocess.run([sys.executable, "-m", "vrr.cli", "eye", "nope.csv", "--pupil-mm", "3"],
+                         capture_output=True, text=True, env=env)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1
