@@ -521,6 +521,7 @@ def test_bundled_set_is_complete():
     assert {f"isetbio_eye{k}.csv" for k in range(9)} <= names
     assert "autrusseau_standard_observer.csv" in names
     indiana = {n for n in names if n.startswith("indiana_")}
+    # the clinical cases are built on the same bundled Indiana eyes: no further eyes shipped
     eyes = {tuple(n.removesuffix(".csv").split("_")[2:]) for n in indiana}  # (side, row)
     assert len(eyes) <= 10  # the terms: ship only a few eyes
     assert (BUNDLED / "LICENSE-IAS.txt").read_text(encoding="utf-8").count("research") >= 1
@@ -540,6 +541,9 @@ def test_bundled_eye_loads(name):
     elif name.startswith("isetbio_"):
         assert (rec.pupil_mm, rec.wavelength_nm) == (6.0, 550.0)
         assert np.all(rec.coefficients_um[[0, 1, 2, 4]] == 0)  # zeroed in ISETBio's source
+    elif name.startswith("case_"):
+        assert (rec.pupil_mm, rec.wavelength_nm) == (6.0, 550.0)
+        assert "make_cases.py" in rec.meta["provenance"] and "LICENSE-IAS" in rec.meta["provenance"]
     else:
         assert (rec.pupil_mm, rec.wavelength_nm) == (6.0, 570.0)
 
