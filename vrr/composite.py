@@ -1,0 +1,431 @@
+"""Occlusion-aware compositing of blurred depth slices: blurring by discrete depth, without halos.
+
+This is Barsky et al.'s *blurring by discrete depth* (Barsky, Horn, Klein, Pang & Yu 2003, §4):
+cut the scene into slices 1/8 D apart (:mod:`vrr.slicing`), blur each slice with its own kernel by
+FFT (:mod:`vrr.blur`) and combine the slices. Adding the blurred slices (what Potmesil and
+Chakravarty's per-pixel filtering amounts to) lets blurred background bleed over in-focus occluders
+(the bright halo of the survey's Figure 4) and leaves holes behind blurred occluders; compositing
+every slice over the ones behind it ("over", front to back) fixes occlusion but makes a continuous
+surface occlude itself. Both defects are avoided here as follows.
+
+Depth order
+    Far to near is descending ΔD: with ΔD = A − 1/z (accommodation A, distance z), ΔD grows with
+    distance. ``depth_order="ascending"`` serves a map of the opposite sign (1/z − A). Within one
+    render the mapping from ΔD to distance must be monotonic, which it is for one eye state.
+
+Layers
+    Slice k is a premultiplied layer: colour ``α_k·c`` and coverage ``α_k``, with α_k the pixel's
+    interpolation weights (Σ_k α_k = 1 per pixel). Each is blurred with the slice's kernel
+    (``B_k``, per colour channel or one for all with ``shared_kernel``).
+
+Occlusion only across a depth gap
+    A slice occludes a farther one only when they are more than ``occlusion_gap_d`` apart (and
+    never when they are neighbours, which share pixels: the gap used is at least ``step_d``). With
+    ``O_k = Σ_{j nearer than k by more than the gap} B_j(α_j)`` the visibility of slice k is
+    ``V_k = 1 − min(O_k, 1)``, and the image is the normalised sum
+
+    ``R = Σ_k V_k·B_k(α_k·c) / Σ_k V_k·B_k(α_k)``.
+
+    Within the gap this is a normalised scatter (each pixel spread by its own, interpolated,
+    kernel), the right image of a continuous surface, which does not occlude itself; across the
+    gap it is "over" (an in-focus occluder has V = 0 behind it, a blurred one lets ``1 − B(α)``
+    of what is behind through). The normalisation makes a uniform scene stay uniform whatever
+    its depths, and with non-negative kernels every output pixel is a convex combination of input
+    colours: nothing brighter or darker than the scene appears. A pixel split between two slices
+    (0.3/0.7) is never a seam: both parts blend back to its colour.
+
+    Why not the textbook "over" with conditional coverage (``a_k = α_k/Σ_{j at or farther} α_j``)?
+    It also removes the 0.3/0.7 seam, but on a receding textured surface every slice boundary is
+    treated as an occluding edge, and thin slices of a steep surface each cover their farther
+    neighbours: the result drifts towards the near side's colours and does not converge as the
+    step shrinks. Against a normalised-scatter reference (a sine texture of amplitude 0.4 on a
+    ramp from −1.5 to +1.5 D over 160 px, Gaussian blur σ = 0.3 + 5·|ΔD| px) its largest error was
+    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.014 and 0.021 with the 0.25 D
+    gap, 0.002 with 0.5 D (tests/test_composite.py checks the 1/8 D, 0.25 D case).
+
+    The gap is a trade: a real occluding edge whose depth jump is no more than the gap is
+    blended, not occluded (a bright halo as wide as the blur difference across the jump, e.g.
+    about 1.3 px of σ for 0.25 D at 5 px/D); a steep continuous surface whose slices lie more
+    than the gap apart within one blur radius occludes itself slightly (the same test from −4 to
+    +4 D over 160 px: 0.077 with 0.25 D, 0.037 with 0.5 D, 0.017 with 1 D).
+
+Hidden parts of a layer
+    Where a pixel's farthest slice is nearer than slice k by more than the gap, slice k is hidden
+    there and its colour and coverage are unknown; yet a blurred occluder in front shows what is
+    behind its edges. They are reconstructed by nearest-valid fill (``distance_transform_edt(...,
+    return_indices=True)``): each hidden pixel takes the premultiplied colour and coverage of the
+    nearest pixel where the slice is not hidden (a pixel where something farther shows passes on
+    coverage 0, so a layer continues behind occluders but not past a visible background). The
+    fill covers the layer's *working box*: its bounding box grown by the largest blur radius among
+    the occluders whose blur reaches that box, as far behind an occluder's edge as that blur can
+    reveal, so a sharp occluder costs the layers behind it nothing. The farthest layer's working
+    box is the whole frame, so there is a background behind every occluder. A filled part counts
+    in its layer's occluding coverage (``B_j`` of the filled coverage), so a layer continued
+    behind a blurred occluder also hides what lies farther behind it.
+
+Borders
+    The frame is extended by replicating its edge pixels (``np.pad(mode="edge")``), layer by layer:
+    a layer whose working box touches the frame edge is edge-padded by the kernel's half-width
+    there; elsewhere it is zero outside its working box. A single plane therefore equals the
+    edge-padded convolution of the image with its kernel. Each blur is computed over the working
+    box plus the kernel's half-width, where it spills, never over the whole frame unless the box
+    is the frame.
+
+Kernels
+    ``kernel_for`` is asked once per active slice (``shared_kernel``) or once per slice and
+    channel, never for an empty slice. Each kernel is cropped to the smallest centred odd square
+    holding ``crop_energy`` of its energy and renormalised to sum 1 (:func:`vrr.blur.crop_kernel`),
+    so the energy of the cut tails is spread over the kept kernel and brightness is preserved; a
+    kernel that crops to 1×1 is no blur and costs no FFT.
+
+Memory
+    Per slice, memory is proportional to its working box; the render also holds H×W×C sums and
+    coverage, and the blurred coverage of the slices within the gap of the current one.
+    ``max_memory_bytes`` bounds one slice's FFT buffers; a slice that needs more is refused with
+    :class:`vrr.errors.VrrInputError` before any blurring starts. Splitting a slice into tiles to
+    fit a budget is not implemented yet.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from . import blur
+from .errors import VrrInputError
+from .slicing import DEPTH_ORDERS, Slice, plan_slices
+
+#: The most a callback's kernel sum may differ from 1 (a PSF renormalised in float32 is well
+#: within it; anything more is a kernel that was not normalised).
+KERNEL_SUM_TOLERANCE = 1e-3
+
+
+@dataclass
+class _Layer:
+    """One slice's share of the work: its kernels and boxes (frame coordinates, half-open)."""
+
+    slice: Slice
+    kernels: list[np.ndarray]        # cropped, float32, sum 1; one (shared) or one per channel
+    sizes_in: list[int]              # the callback's kernel sizes, before cropping
+    radius: int                      # largest half-width among the kernels
+    work: tuple[int, int, int, int]  # working box: content, hidden parts filled
+    out: tuple[int, int, int, int]   # working box grown by the radius: where the blur lands
+    pads: tuple[int, int, int, int]  # edge replication on frame sides: top, bottom, left, right
+    fft_shape: tuple[int, int] | None = None
+    fft_bytes: int = 0
+
+
+def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125,
+                  depth_order: str = "descending", occlusion_gap_d: float = 0.25,
+                  shared_kernel: bool = False, crop_energy: float = 0.999,
+                  workers: int | None = None, max_memory_bytes: int | None = None,
+                  progress: Callable | None = None, explain: Callable | None = None) -> np.ndarray:
+    """The image as seen: each depth slice blurred by its kernel, composited by depth.
+
+    Parameters
+    ----------
+    rgb : array_like, shape (H, W, C), C = 1 or 3
+        Linear-light image (any scale; HDR values are kept, nothing is clipped); finite floats.
+    defocus_d : array_like, shape (H, W)
+        Per-pixel defocus ΔD, diopters (A − 1/z); finite.
+    kernel_for : callable ``(slice_defocus_d: float, channel: int | None) -> ndarray``
+        The patient-view blur kernel for a slice centred at ``slice_defocus_d`` diopters: odd
+        square, centred at (n//2, n//2), non-negative, sum 1. ``channel`` is 0..C−1, or None when
+        ``shared_kernel`` (one kernel for every channel).
+    step_d : float
+        Slice spacing, diopters.
+    depth_order : str
+        How ΔD maps to distance, a key of :data:`vrr.slicing.DEPTH_ORDERS` ("descending": larger
+        ΔD is farther).
+    occlusion_gap_d : float
+        Depth difference, diopters (≥ 0), beyond which a nearer slice occludes a farther one;
+        slices closer in depth blend as one continuous surface. At least ``step_d`` is used
+        (neighbouring slices share pixels). The module docstring gives the measured trade.
+    shared_kernel : bool
+        Ask for one kernel per slice for all channels (monochrome scene or light).
+    crop_energy : float
+        Fraction of each kernel's energy kept when cropping it, in (0, 1].
+    workers : int or None
+        scipy.fft threads (None: scipy's default; −1: all cores).
+    max_memory_bytes : int or None
+        Budget for one slice's FFT buffers, bytes (the CLI's ``--max-memory-gb``); None: no limit.
+    progress : callable ``(done, total)`` or None
+        Called after each slice is composited.
+    explain : callable ``(line: str)`` or None
+        Given the plan line by line: slices used and skipped, pixel counts, kernel and box sizes.
+
+    Returns
+    -------
+    ndarray of float32, shape (H, W, C)
+        Linear light, in the unit of ``rgb``.
+    """
+    image, defocus = _check_inputs(rgb, defocus_d)
+    if not callable(kernel_for):
+        raise VrrInputError(f"`kernel_for` must be callable; got {kernel_for!r}")
+    for name, fn in (("progress", progress), ("explain", explain)):
+        if fn is not None and not callable(fn):
+            raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
+    energy = _number(crop_energy)
+    if not 0 < energy <= 1:
+        raise VrrInputError(f"`crop_energy` must be a fraction in (0, 1]; got {crop_energy!r}")
+    gap = _number(occlusion_gap_d)
+    if not (np.isfinite(gap) and gap >= 0):
+        raise VrrInputError(f"`occlusion_gap_d` must be a finite number of diopters ≥ 0; got "
+                            f"{occlusion_gap_d!r}")
+    if max_memory_bytes is not None and not _number(max_memory_bytes) > 0:
+        raise VrrInputError(f"`max_memory_bytes` must be a positive number of bytes or None; "
+                            f"got {max_memory_bytes!r}")
+    if depth_order not in DEPTH_ORDERS:
+        raise VrrInputError(f"`depth_order` must be one of "
+                            f"{', '.join(repr(k) for k in DEPTH_ORDERS)}; got {depth_order!r}")
+
+    plan = plan_slices(defocus, step_d=step_d)
+    height, width, channels = image.shape
+    far_to_near = plan.far_to_near(depth_order)
+    # Farness in steps: larger is farther. Slices more than `gap_steps` apart occlude.
+    sign = 1 if depth_order == "descending" else -1
+    gap_steps = max(gap / plan.step_d, 1.0) * (1 + 1e-9) + 1e-9
+    layers = _plan_layers(far_to_near, kernel_for, shared_kernel, channels, energy,
+                          (height, width), sign, gap_steps)
+    for layer in layers:
+        _size_fft(layer, channels, shared_kernel)
+        if max_memory_bytes is not None and layer.fft_bytes > max_memory_bytes:
+            sl = layer.slice
+            raise VrrInputError(
+                f"slice ΔD {sl.defocus_d:+.3f} D needs about {layer.fft_bytes / 1e9:.2f} GB of "
+                f"FFT buffers (grid {layer.fft_shape[0]}×{layer.fft_shape[1]}), more than the "
+                f"budget of {max_memory_bytes / 1e9:.2f} GB (`--max-memory-gb`); raise "
+                f"`--max-memory-gb`, lower the resolution or the crop energy (splitting a slice "
+                f"into tiles is not implemented yet)")
+    if explain is not None:
+        for line in _explain_lines(plan, layers, depth_order, energy, max(gap, plan.step_d)):
+            explain(line)
+
+    # Each pixel's farthest slice (in farness steps): slice m is hidden at a pixel whose farthest
+    # slice is more than the gap nearer than m.
+    farthest = np.empty((height, width), dtype=np.int32)
+    for layer in layers[::-1]:  # near to far: later (farther) slices overwrite
+        farthest[layer.slice.rows, layer.slice.cols] = sign * layer.slice.index
+
+    colour = np.ascontiguousarray(np.moveaxis(image, -1, 0))  # (C, H, W): planes contiguous
+    cover_planes = 1 if shared_kernel else channels
+    total = np.zeros_like(colour)                          # Σ V·B(a·c)
+    weight = np.zeros((cover_planes, height, width), np.float32)   # Σ V·B(a)
+    occluded = np.zeros((cover_planes, height, width), np.float32)  # Σ B(a) of occluders so far
+    pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred coverage)
+    cache = blur.SpectrumCache()
+    for done, layer in enumerate(layers[::-1], start=1):  # near to far
+        here = sign * layer.slice.index
+        while pending and here - pending[0][0] > gap_steps:
+            _, (r0, r1, c0, c1), cover = pending.popleft()
+            occluded[:, r0:r1, c0:c1] += cover
+        planes = _layer_planes(layer, colour, farthest, here, gap_steps)
+        blurred_colour, blurred_cover = _blur_layer(layer, planes, shared_kernel, workers, cache)
+        r0, r1, c0, c1 = layer.out
+        visible = 1.0 - np.minimum(occluded[:, r0:r1, c0:c1], 1.0)
+        total[:, r0:r1, c0:c1] += visible * blurred_colour
+        weight[:, r0:r1, c0:c1] += visible * blurred_cover
+        pending.append((here, layer.out, blurred_cover))
+        if progress is not None:
+            progress(done, len(layers))
+    np.maximum(weight, np.float32(1e-30), out=weight)
+    total /= weight
+    return np.ascontiguousarray(np.moveaxis(total, 0, -1))
+
+
+def _number(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _check_inputs(rgb, defocus_d) -> tuple[np.ndarray, np.ndarray]:
+    image = np.asarray(rgb)
+    if image.ndim != 3 or image.shape[2] not in (1, 3) or image.shape[0] * image.shape[1] == 0:
+        raise VrrInputError(f"`rgb` must be an H×W×C image with C = 1 or 3; got shape "
+                            f"{image.shape}")
+    if not np.issubdtype(image.dtype, np.floating):
+        raise VrrInputError(f"`rgb` must be linear-light floats; got dtype {image.dtype} (decode "
+                            f"display-encoded images with vrr.color.decode first)")
+    image = image.astype(np.float32, copy=False)
+    bad = ~np.isfinite(image)
+    if bad.any():
+        raise VrrInputError(f"`rgb` must be finite (within float32 range); it holds "
+                            f"{int(bad.sum())} NaN/inf values")
+    defocus = np.asarray(defocus_d)
+    if defocus.shape != image.shape[:2]:
+        raise VrrInputError(f"`defocus_d` must be H×W like `rgb` {image.shape[:2]}; got shape "
+                            f"{defocus.shape}")
+    return image, defocus
+
+
+def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
+                 gap_steps) -> list[_Layer]:
+    """Ask for and crop each active slice's kernels; choose its working and output boxes."""
+    height, width = frame
+    layers = []
+    for sl in far_to_near:
+        wanted = [None] if shared else list(range(channels))
+        kernels, sizes = [], []
+        for channel in wanted:
+            raw = kernel_for(sl.defocus_d, channel)
+            what = f"`kernel_for({sl.defocus_d:+.4g}, {channel})`"
+            kernels.append(blur.crop_kernel(raw, energy=energy, what=what))
+            total = float(np.sum(raw))
+            if abs(total - 1) > KERNEL_SUM_TOLERANCE:
+                raise VrrInputError(f"{what} must sum to 1 (a normalised PSF); got {total:.6g}")
+            sizes.append(np.shape(raw)[0])
+        radius = max(k.shape[0] // 2 for k in kernels)
+        layers.append(_Layer(slice=sl, kernels=kernels, sizes_in=sizes, radius=radius,
+                             work=(0, 0, 0, 0), out=(0, 0, 0, 0), pads=(0, 0, 0, 0)))
+
+    boxes = np.array([layer.slice.box for layer in layers], dtype=np.int64).reshape(-1, 4)
+    radii = np.array([layer.radius for layer in layers], dtype=np.int64)
+    farness = np.array([sign * layer.slice.index for layer in layers], dtype=np.int64)
+    for i, layer in enumerate(layers):
+        if i == 0:
+            work = (0, height, 0, width)  # the farthest layer is the background everywhere
+        else:
+            # Occluders (nearer by more than the gap) whose blur reaches this slice's box can
+            # reveal it that far behind their edges.
+            b = boxes[i]
+            occluder = farness[i] - farness > gap_steps
+            rq, bq = radii[occluder], boxes[occluder]
+            reach = ((bq[:, 0] - rq < b[1]) & (bq[:, 1] + rq > b[0])
+                     & (bq[:, 2] - rq < b[3]) & (bq[:, 3] + rq > b[2]))
+            margin = int(rq[reach].max()) if reach.any() else 0
+            work = _grow(tuple(int(v) for v in b), margin, frame)
+        r = layer.radius
+        layer.work = work
+        layer.out = _grow(work, r, frame)
+        layer.pads = (r if work[0] == 0 else 0, r if work[1] == height else 0,
+                      r if work[2] == 0 else 0, r if work[3] == width else 0)
+    return layers
+
+
+def _grow(box, margin, frame):
+    r0, r1, c0, c1 = box
+    return (max(0, r0 - margin), min(frame[0], r1 + margin),
+            max(0, c0 - margin), min(frame[1], c1 + margin))
+
+
+def _blurred_channels(layer: _Layer, channels: int, shared: bool) -> list[int]:
+    """Channels whose kernel is wider than one pixel (all of them, or none, when shared)."""
+    if shared:
+        return list(range(channels)) if layer.radius > 0 else []
+    return [c for c in range(channels) if layer.kernels[c].shape[0] > 1]
+
+
+def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
+    if layer.radius == 0:
+        return
+    wr0, wr1, wc0, wc1 = layer.work
+    top, bottom, left, right = layer.pads
+    in_shape = (wr1 - wr0 + top + bottom, wc1 - wc0 + left + right)
+    start, shape = _out_window(layer)
+    layer.fft_shape = blur.padded_shape(in_shape, layer.radius, out_start=start, out_shape=shape)
+    n = len(_blurred_channels(layer, channels, shared))
+    layer.fft_bytes = (blur.fft_buffer_bytes(layer.fft_shape, planes=channels + 1, kernels=1)
+                       if shared else
+                       blur.fft_buffer_bytes(layer.fft_shape, planes=n + 1, kernels=n,
+                                             outputs=2 * n))
+
+
+def _out_window(layer: _Layer):
+    """Output window (start, shape) in the coordinates of the edge-padded working box."""
+    wr0, _, wc0, _ = layer.work
+    or0, or1, oc0, oc1 = layer.out
+    top, _, left, _ = layer.pads
+    return (or0 - wr0 + top, oc0 - wc0 + left), (or1 - or0, oc1 - oc0)
+
+
+def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here: int,
+                  gap_steps: float) -> np.ndarray:
+    """Premultiplied colour planes and coverage (the slice weights) over the working box.
+
+    Returns (C + 1, h, w). Where the slice is hidden (a pixel whose farthest slice is nearer than
+    this one by more than the gap), both are filled from the nearest pixel where it is not.
+    """
+    r0, r1, c0, c1 = layer.work
+    channels = colour.shape[0]
+    planes = np.empty((channels + 1, r1 - r0, c1 - c0), dtype=np.float32)
+    cover = planes[channels]
+    cover[...] = layer.slice.weight_map(layer.work)
+    np.multiply(colour[:, r0:r1, c0:c1], cover, out=planes[:channels])
+    hidden = here - farthest[r0:r1, c0:c1] > gap_steps
+    if hidden.any():
+        nearest = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+        hr, hc = np.nonzero(hidden)
+        planes[:, hr, hc] = planes[:, nearest[0][hr, hc], nearest[1][hr, hc]]
+    return planes
+
+
+def _blur_layer(layer: _Layer, planes: np.ndarray, shared: bool, workers, cache):
+    """Blurred premultiplied colour (C, oh, ow) and coverage (1 or C, oh, ow) over ``layer.out``."""
+    channels = planes.shape[0] - 1
+    if layer.radius == 0:  # every kernel is 1×1 (sum 1): no blur, no FFT; out == work
+        return planes[:channels], planes[channels:]
+    top, bottom, left, right = layer.pads
+    if top or bottom or left or right:
+        planes = np.pad(planes, ((0, 0), (top, bottom), (left, right)), mode="edge")
+    start, out_shape = _out_window(layer)
+    shape = layer.fft_shape
+    if shared:
+        spec = blur.image_spectrum(planes, shape, workers=workers)
+        spec *= cache.spectrum(layer.kernels[0], shape, workers=workers)
+        out = blur.spectrum_to_image(spec, shape, out_start=start, out_shape=out_shape,
+                                     workers=workers)
+        return out[:channels], np.clip(out[channels:], 0.0, 1.0)
+
+    sharp = [c for c in range(channels) if layer.kernels[c].shape[0] == 1]
+    soft = [c for c in range(channels) if layer.kernels[c].shape[0] > 1]
+    spec = blur.image_spectrum(planes[soft + [channels]], shape, workers=workers)
+    products = np.empty((2 * len(soft),) + spec.shape[1:], dtype=spec.dtype)
+    for i, c in enumerate(soft):
+        kspec = cache.spectrum(layer.kernels[c], shape, workers=workers)
+        np.multiply(spec[i], kspec, out=products[i])
+        np.multiply(spec[-1], kspec, out=products[len(soft) + i])
+    out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
+                                 workers=workers)
+    blurred_colour = np.empty((channels,) + out_shape, dtype=np.float32)
+    blurred_cover = np.empty((channels,) + out_shape, dtype=np.float32)
+    for i, c in enumerate(soft):
+        blurred_colour[c] = out[i]
+        blurred_cover[c] = out[len(soft) + i]
+    if sharp:  # 1×1 kernels in some channels: those pass through, unblurred
+        window = blur.window(planes[sharp + [channels]], start, out_shape)
+        blurred_colour[sharp] = window[:-1]
+        blurred_cover[sharp] = window[-1]
+    np.clip(blurred_cover, 0.0, 1.0, out=blurred_cover)
+    return blurred_colour, blurred_cover
+
+
+def _explain_lines(plan, layers, depth_order, energy, gap):
+    height, width = plan.shape
+    lo, hi = plan.slices[0].defocus_d, plan.slices[-1].defocus_d
+    yield (f"slice plan: {len(plan.slices)} active slice(s) {plan.step_d:g} D apart, ΔD {lo:+.3f} "
+           f"to {hi:+.3f} D, over {height}×{width} px")
+    if plan.skipped:
+        shown = ", ".join(f"{k * plan.step_d:+.3f}" for k in plan.skipped[:12])
+        more = f" and {len(plan.skipped) - 12} more" if len(plan.skipped) > 12 else ""
+        yield f"skipped {len(plan.skipped)} empty slice(s): ΔD {shown}{more} D"
+    else:
+        yield "skipped no slice: every slice in the range holds pixels"
+    yield (f"depth order: {DEPTH_ORDERS[depth_order]}; slices more than {gap:g} D apart occlude, "
+           f"closer ones blend")
+    for layer in layers:
+        sl = layer.slice
+        bh, bw = sl.box_shape
+        wh, ww = layer.work[1] - layer.work[0], layer.work[3] - layer.work[2]
+        sizes = ", ".join(f"{k.shape[0]}×{k.shape[0]}" for k in layer.kernels)
+        raw = ", ".join(f"{n}×{n}" for n in layer.sizes_in)
+        blur_text = (f"FFT grid {layer.fft_shape[0]}×{layer.fft_shape[1]}"
+                     if layer.fft_shape else "1×1, no FFT")
+        yield (f"slice ΔD {sl.defocus_d:+.3f} D (k={sl.index:+d}): {sl.pixel_count} px, box "
+               f"{bh}×{bw} at row {sl.box[0]}, column {sl.box[2]}; kernel {sizes} (from {raw}, "
+               f"{energy:.4g} of the energy); working box {wh}×{ww}; {blur_text}")
