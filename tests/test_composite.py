@@ -281,13 +281,14 @@ def bar_scene(height=40, width=80, cols=(35, 45)):
 def test_in_focus_black_bar_before_blurred_white_background_has_no_halo():
     mask = bar_scene()
     rgb = np.repeat((1 - mask)[..., None], 3, axis=2).astype(np.float32)
+    rgb[:3, :3] = 4.0  # a bright patch far from the bar, so the output range is not [0, 1]
     defocus = np.where(mask > 0, 0.0, 1.0)  # background farther: larger ΔD
     out = render_slices(rgb, defocus, lambda d, c: disc(6) if d else IDENTITY, shared_kernel=True)
     bar = mask > 0
     assert np.all(out[bar] == 0.0)                          # exactly black
-    assert out.max() <= 1.0 + 1e-6                          # no bright halo
+    assert out[:, 20:].max() <= 1.0 + 1e-6                  # no bright halo
     np.testing.assert_allclose(out[:, [33, 34, 45, 46]], 1.0, atol=1e-4)  # no dark halo beside it
-    np.testing.assert_allclose(out[~bar], 1.0, atol=1e-4)
+    np.testing.assert_allclose(out[:, 20:][~bar[:, 20:]], 1.0, atol=1e-4)
 
 
 def test_in_focus_black_bar_before_blurred_texture_stays_within_the_texture():
@@ -295,10 +296,12 @@ def test_in_focus_black_bar_before_blurred_texture_stays_within_the_texture():
     texture = rng.uniform(0.2, 0.9, (40, 80, 3)).astype(np.float32)
     mask = bar_scene()
     rgb = texture * (1 - mask)[..., None].astype(np.float32)
+    rgb[:2, :2] = 3.0  # far from the bar: the output range is wider than the texture's
     defocus = np.where(mask > 0, 0.0, 1.0)
-    out = render_slices(rgb, defocus, lambda d, c: gaussian(3.0) if d else IDENTITY)
+    out = render_slices(rgb, defocus, lambda d, c: gaussian(2.0) if d else IDENTITY)
     assert np.all(out[mask > 0] == 0.0)
-    assert out.max() <= texture.max() + 1e-6 and out[mask == 0].min() >= texture.min() - 1e-6
+    near = out[:, 20:][mask[:, 20:] == 0]
+    assert near.max() <= texture.max() + 1e-6 and near.min() >= texture.min() - 1e-6
 
 
 def test_blurred_black_bar_before_in_focus_white_is_one_minus_blurred_mask():

@@ -31,7 +31,8 @@ Occlusion only across a depth gap
     gap it is "over" (an in-focus occluder has V = 0 behind it, a blurred one lets ``1 − B(α)``
     of what is behind through). The normalisation makes a uniform scene stay uniform whatever
     its depths, and with non-negative kernels every output pixel is a convex combination of input
-    colours: nothing brighter or darker than the scene appears. A pixel split between two slices
+    colours: nothing brighter or darker than the scene appears (the result is clipped to each
+    channel's input range, which removes only FFT round-off). A pixel split between two slices
     (0.3/0.7) is never a seam: both parts blend back to its colour.
 
     Why not the textbook "over" with conditional coverage (``a_k = α_k/Σ_{j at or farther} α_j``)?
@@ -59,9 +60,9 @@ Hidden parts of a layer
     fill covers the layer's *working box*: its bounding box grown by the largest blur radius among
     the occluders whose blur reaches that box, as far behind an occluder's edge as that blur can
     reveal, so a sharp occluder costs the layers behind it nothing. The farthest layer's working
-    box is the whole frame, so there is a background behind every occluder. A filled part counts
-    in its layer's occluding coverage (``B_j`` of the filled coverage), so a layer continued
-    behind a blurred occluder also hides what lies farther behind it.
+    box is the whole frame, so something is reconstructed behind every occluder. A filled part
+    counts in its layer's occluding coverage (``B_j`` of the filled coverage), so a layer
+    continued behind a blurred occluder also hides what lies farther behind it.
 
 Borders
     The frame is extended by replicating its edge pixels (``np.pad(mode="edge")``), layer by layer:
@@ -232,8 +233,13 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         pending.append((here, layer.out, blurred_cover))
         if progress is not None:
             progress(done, len(layers))
-    np.maximum(weight, np.float32(1e-30), out=weight)
+    np.maximum(weight, np.float32(1e-12), out=weight)
     total /= weight
+    # A convex combination of each channel's input values; clipping to their range removes only
+    # FFT round-off (and an overshoot where a tiny weight divides it).
+    low = colour.min(axis=(1, 2), keepdims=True)
+    high = colour.max(axis=(1, 2), keepdims=True)
+    np.clip(total, low, high, out=total)
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
 
 
@@ -359,9 +365,10 @@ def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here:
     np.multiply(colour[:, r0:r1, c0:c1], cover, out=planes[:channels])
     hidden = here - farthest[r0:r1, c0:c1] > gap_steps
     if hidden.any():
-        nearest = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-        hr, hc = np.nonzero(hidden)
-        planes[:, hr, hc] = planes[:, nearest[0][hr, hc], nearest[1][hr, hc]]
+        rows, cols = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+        source = rows.astype(np.intp) * hidden.shape[1] + cols  # itself where not hidden
+        planes = np.take(planes.reshape(channels + 1, -1), source.ravel(), axis=1)
+        planes = planes.reshape((channels + 1,) + hidden.shape)
     return planes
 
 
