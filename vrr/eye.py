@@ -31,7 +31,7 @@ from .zernike import (
     normalisation,
     rescale_pupil,
     rho2_coefficient,
-    wavefront,
+    wavefront_grid,
 )
 
 #: Data wavelength of the aberration-free eye, nm.
@@ -364,8 +364,7 @@ def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
     amp = inside.astype(float)
     if sce_rho is not None:
         amp *= 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y) * r * r)
-    W = np.zeros_like(X)
-    W[inside] = wavefront(c, X[inside], Y[inside])
+    W = np.where(inside, wavefront_grid(c, t, -t), 0.0)
     r2 = (X * X + Y * Y) * r * r * inside
     for a in (amp, W, r2):
         a.setflags(write=False)

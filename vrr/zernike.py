@@ -41,6 +41,7 @@ __all__ = [
     "zernike_nm_der",
     "zernike_basis",
     "wavefront",
+    "wavefront_grid",
     "rescale_pupil",
     "mirror_x",
     "rho2_coefficient",
@@ -289,6 +290,53 @@ def wavefront(coefficients, x, y, *, derivatives=False):
             out[s:s + chunk] = c[j] @ r
     outs = [o.reshape(shape) for o in outs]
     return tuple(outs) if derivatives else outs[0]
+
+
+@lru_cache(maxsize=32)
+def _chebyshev_tensor(coeff_key: bytes):
+    """Coefficients B of W(x, y) = Σ B[p, q]·T_p(x)·T_q(y) (Chebyshev, p, q ≤ order), exact.
+
+    W is a polynomial of total degree n, so its values at the (n + 1)² Chebyshev points determine
+    B exactly; evaluating that tensor form on a separable grid is two small matrix products.
+    """
+    c = np.frombuffer(coeff_key, dtype=float)
+    n = order_of(c.size)
+    k = np.arange(n + 1)
+    nodes = np.cos(np.pi * (k + 0.5) / (n + 1))
+    X, Y = np.meshgrid(nodes, nodes, indexing="ij")
+    vals = wavefront(c, X, Y)
+    V = np.polynomial.chebyshev.chebvander(nodes, n)  # V[i, p] = T_p(node_i)
+    Vinv = np.linalg.inv(V)
+    return Vinv @ vals @ Vinv.T
+
+
+def wavefront_grid(coefficients, xs, ys):
+    """Wavefront Σ c_j Z_j on the separable grid W[i, k] = W(xs[k], ys[i]) (normalised coordinates).
+
+    Equivalent to :func:`wavefront` on ``meshgrid(xs, ys)`` but costs O(order·len(xs)·len(ys))
+    through an exact Chebyshev tensor form, instead of O(modes·points).
+
+    Parameters
+    ----------
+    coefficients : array_like
+        OSA coefficients (any unit, e.g. µm).
+    xs, ys : 1-D array_like
+        Column and row coordinates, normalised to the pupil radius (|x|, |y| ≤ ~1 for accuracy).
+
+    Returns
+    -------
+    ndarray, shape (len(ys), len(xs))
+    """
+    c = np.ascontiguousarray(coefficients, dtype=float).ravel()
+    xs = np.asarray(xs, dtype=float).ravel()
+    ys = np.asarray(ys, dtype=float).ravel()
+    if not np.any(c):
+        return np.zeros((ys.size, xs.size))
+    B = _chebyshev_tensor(c.tobytes())
+    n = B.shape[0] - 1
+    Tx = np.polynomial.chebyshev.chebvander(xs, n)  # (nx, n + 1)
+    Ty = np.polynomial.chebyshev.chebvander(ys, n)
+    return Ty @ B.T @ Tx.T
 
 
 @lru_cache(maxsize=32)
