@@ -414,7 +414,7 @@ def _peak(amp, phase_um, wavelength_nm, n, candidates=8):
 
 
 def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
-                 _max_samples=512):
+                 _max_samples=512, _candidates=8):
     """Strehl ratio of a pupil: max of the PSF over the aberration-free PSF's peak.
 
     Parameters
@@ -438,7 +438,7 @@ def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce
     c = np.ascontiguousarray(coefficients_um, dtype=float)
     n = _samples_across(c, pupil_mm, wavelength_nm, defocus_d, _max_samples)
     amp, W, r2 = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n)
-    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n))
+    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n, _candidates))
 
 
 def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
@@ -466,11 +466,11 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
 
     def s(d, cap):
         return strehl_ratio(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm, defocus_d=d,
-                            sce_rho=sce_rho, _max_samples=cap)
+                            sce_rho=sce_rho, _max_samples=cap, _candidates=3)
 
     vals = np.array([s(d, 128) for d in grid])
     i = int(np.argmax(vals))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = minimize_scalar(lambda d: -s(d, 512), bounds=(a, b), method="bounded",
+    res = minimize_scalar(lambda d: -s(d, 256), bounds=(a, b), method="bounded",
                           options={"xatol": 1e-4})
     return float(res.x)
