@@ -146,6 +146,130 @@ def _cmd_eye(args):
     return 0
 
 
+def _available_memory_bytes() -> int:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 8 * 2**30
+
+
+class _Progress:
+    """A one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, label):
+        self.label = label
+        self.live = sys.stderr.isatty()
+
+    def __call__(self, done, total):
+        if not self.live or total <= 0:
+            return
+        n = int(30 * done / total)
+        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {done}/{total}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _cmd_simulate(args):
+    from ._files import check_output
+    from .io import write_image
+    from .scene import load_scene
+    from .simulate import simulate
+
+    inputs = [args.scene, args.depth, args.disparity, args.eye]
+    inputs = [p for p in inputs if p and not str(p).startswith("demo:")]
+    out = check_output(args.out, force=args.force, inputs=inputs)
+    suffix = out.suffix.lower()
+    if suffix not in (".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"):
+        raise VrrInputError(f"--out {out}: unknown image type {suffix!r}; use .exr (linear) or "
+                            ".png, .jpg, .tif (display-encoded)")
+    scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
+                       disparity=args.disparity, baseline_mm=args.baseline_mm,
+                       focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
+    eye = _load_eye(args, args.eye)
+    _check_pupil(eye, args.pupil_mm, args.eye)
+    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
+              else _available_memory_bytes() // 2)
+    frame = scene.rgb.nbytes * 6 + scene.depth_m.size * 16  # sums, coverage, defocus, output
+    if frame > budget:
+        raise VrrInputError(
+            f"--max-memory-gb: this {scene.rgb.shape[1]}×{scene.rgb.shape[0]} scene needs about "
+            f"{frame / 2**30:.1f} GiB for its frame buffers, over the budget of "
+            f"{budget / 2**30:.1f} GiB; raise --max-memory-gb or use a smaller image")
+    explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
+    image = simulate(scene, eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
+                     accommodation_d=args.accommodation_d, age_years=args.age,
+                     accommodation_max_d=args.accommodation_max_d, step_d=args.step_d,
+                     monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
+                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
+                     max_memory_bytes=budget - frame, explain=explain,
+                     progress=None if args.quiet else _Progress("vrr simulate"))
+    write_image(out, image, force=args.force, inputs=inputs)
+    if args.explain:
+        print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def _add_simulate(sub):
+    p = sub.add_parser("simulate", help="an RGB-D scene as this eye sees it",
+                       description="Render a scene with depth as a measured eye sees it, focused "
+                                   "at a distance (blurring by discrete depth, 1/8 D slices).")
+    g = p.add_argument_group("scene")
+    g.add_argument("--scene", required=True, metavar="SCENE",
+                   help="EXR with R,G,B,Z; an image with --depth or --disparity; "
+                        "or demo:motorcycle")
+    g.add_argument("--depth", metavar="FILE", help="depth map in metres (EXR, TIFF, PNG, .npy)")
+    g.add_argument("--depth-scale-m", type=_number("positive"), metavar="S",
+                   help="metres per count of an integer depth map")
+    g.add_argument("--disparity", metavar="FILE", help="disparity map in pixels")
+    g.add_argument("--baseline-mm", type=_number("positive"), metavar="B",
+                   help="stereo baseline, mm (with --disparity)")
+    g.add_argument("--focal-px", type=_number("positive"), metavar="F",
+                   help="focal length, pixels (sets the field of view)")
+    g.add_argument("--doffs-px", type=_number("any"), metavar="O", default=0.0,
+                   help="disparity offset, pixels (Middlebury's doffs)")
+    g.add_argument("--fov-deg", type=_number("positive"), metavar="F",
+                   help="horizontal field of view, degrees")
+    g = p.add_argument_group("eye")
+    _add_eye_options(g)
+    g.add_argument("--pupil-mm", type=_number("positive"), required=True, metavar="P",
+                   help="pupil diameter, mm")
+    focus = g.add_mutually_exclusive_group(required=True)
+    focus.add_argument("--focus-m", type=_number("positive", allow_inf=True), metavar="M",
+                       help="fixated distance, metres (inf allowed): the eye accommodates")
+    focus.add_argument("--accommodation-d", type=_number("nonnegative"), metavar="A",
+                       help="accommodation, diopters (no best-focus search)")
+    amp = g.add_mutually_exclusive_group()
+    amp.add_argument("--age", type=_number("nonnegative"), metavar="Y",
+                     help="age, years: amplitude of accommodation 18.5 − 0.3·age D")
+    amp.add_argument("--accommodation-max-d", type=_number("nonnegative"), metavar="X",
+                     help="amplitude of accommodation, diopters (default 10, or the file's age)")
+    g.add_argument("--correct", action="store_true",
+                   help="the eye wears its ideal sphero-cylindrical correction")
+    g.add_argument("--no-lca", action="store_true", help="no longitudinal chromatic aberration")
+    g.add_argument("--keep-tilt", action="store_true", help="keep tilt (j = 1, 2)")
+    g.add_argument("--sce", action="store_true", help="Stiles–Crawford apodisation")
+    g.add_argument("--monochromatic-nm", type=_number("positive"), metavar="W",
+                   help="every channel uses the monochromatic PSF at W nm")
+    g = p.add_argument_group("rendering")
+    g.add_argument("--step-d", type=_number("positive"), default=0.125, metavar="S",
+                   help="slice spacing, diopters (default 0.125)")
+    g.add_argument("--max-memory-gb", type=_number("positive"), metavar="G",
+                   help="memory budget, GiB (default: half the available memory)")
+    g.add_argument("--explain", action="store_true",
+                   help="print the plan: eye state, slices used and skipped, PSF sizes")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, metavar="OUT",
+                   help="output image: .exr (linear) or .png/.jpg/.tif (display-encoded)")
+    p.add_argument("--force", action="store_true", help="replace an existing output")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    p.set_defaults(func=_cmd_simulate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="vrr", description="Vision-realistic rendering: what this eye sees.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
@@ -185,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     p.set_defaults(func=_cmd_eye)
 
+    _add_simulate(sub)
     return parser
 
 

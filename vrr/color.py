@@ -53,6 +53,28 @@ def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     return rgb / sums
 
 
+def luminance_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
+    """Weights of each wavelength in luminance: the CIE 1931 ȳ (= V(λ)) function, summing to 1.
+
+    Used for monochrome scenes, whose one channel is taken as luminance.
+
+    Parameters
+    ----------
+    wavelengths_nm : array_like, shape (n,)
+        Wavelengths, nm, within 360–830 nm.
+
+    Returns
+    -------
+    ndarray, shape (1, n)
+    """
+    wl = np.asarray(wavelengths_nm, dtype=float).ravel()
+    if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
+        raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    y = np.interp(wl, cmfs.wavelengths, cmfs.values[:, 1])
+    return (y / y.sum())[None, :]
+
+
 def decode(image, encoding: str) -> np.ndarray:
     """Display-encoded values → linear light (float32). ``encoding`` is 'linear' or 'srgb'."""
     image = np.asarray(image, dtype=np.float32)

@@ -1,0 +1,263 @@
+"""Patient simulation: an RGB-D scene as a measured eye sees it, focused at a given distance.
+
+The eye accommodates as a real one would (README, "Conventions"): fixating ``focus_m`` metres it
+accommodates ``A = clamp(best_focus + 1/focus_m, 0, amplitude)``, or ``accommodation_d`` sets A
+directly. Each pixel at depth z then has the defocus ``ΔD = A − 1/z``; the scene is cut into slices
+``step_d`` apart in ΔD (:mod:`vrr.slicing`), and each slice is blurred with the eye's PSF for the
+slice's defocus — its own aberrations, plus ``ΔD``, plus each wavelength's chromatic defocus,
+weighted into the sRGB channels (:func:`vrr.psf.channel_psfs`) — in the patient's view, and the
+slices are composited by depth (:mod:`vrr.composite`).
+
+One kernel per slice serves every channel when the scene is monochrome (its channel is taken as
+luminance: the PSFs are weighted by V(λ)) or when ``monochromatic_nm`` gives one wavelength.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .color import CHANNEL_WAVELENGTHS_NM, luminance_weights, srgb_channel_weights
+from .composite import render_slices
+from .errors import VrrInputError
+from .eye import DEFAULT_ACCOMMODATION_MAX_D, Eye, accommodation_amplitude_d
+from .psf import ARCMIN, TAIL_MARGIN, psf_bank, required_size
+from .scene import Scene
+
+
+@dataclass
+class EyeState:
+    """What the eye does in a simulation (for ``--explain`` and scripts).
+
+    Attributes: pupil_mm (mm), accommodation_d (A, D), best_focus_d (D, None when not searched),
+    amplitude_d (D), focus_m (m or None), lca (bool), wavelengths_nm (nm), notes (why).
+    """
+
+    pupil_mm: float
+    accommodation_d: float
+    best_focus_d: float | None
+    amplitude_d: float
+    focus_m: float | None
+    lca: bool
+    wavelengths_nm: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+
+def eye_state(eye: Eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=None,
+              accommodation_max_d=None) -> tuple[float, float | None, float]:
+    """Accommodation A (D), the best focus used (D or None) and the amplitude (D).
+
+    Exactly one of ``focus_m`` (fixation distance, m, ``inf`` allowed) and ``accommodation_d``
+    (D, ≥ 0) is given. The amplitude is ``accommodation_max_d``, else Hofstetter's for
+    ``age_years``, else the eye file's age, else 10 D.
+    """
+    if (focus_m is None) == (accommodation_d is None):
+        raise VrrInputError("give exactly one of `focus_m` (--focus-m) and `accommodation_d` "
+                            "(--accommodation-d)")
+    if age_years is not None and accommodation_max_d is not None:
+        raise VrrInputError("give at most one of `age` (--age) and `accommodation_max_d` "
+                            "(--accommodation-max-d)")
+    if accommodation_max_d is not None:
+        amp = float(accommodation_max_d)
+        if not (math.isfinite(amp) and amp >= 0):
+            raise VrrInputError(f"`accommodation_max_d` must be ≥ 0 D; got {accommodation_max_d}")
+    elif age_years is not None:
+        amp = accommodation_amplitude_d(age_years)
+    elif eye.age_years is not None:
+        amp = accommodation_amplitude_d(eye.age_years)
+    else:
+        amp = DEFAULT_ACCOMMODATION_MAX_D
+    if accommodation_d is not None:
+        a = float(accommodation_d)
+        if not (math.isfinite(a) and a >= 0):
+            raise VrrInputError(
+                f"`accommodation_d` must be a finite value ≥ 0 D; got {accommodation_d}")
+        return a, None, amp
+    f = float(focus_m)
+    if not (f > 0) or math.isnan(f):
+        raise VrrInputError(
+            f"`focus_m` must be a positive distance in metres or inf; got {focus_m}")
+    bf = 0.0 if eye.is_aberration_free else eye.best_focus_d(pupil_mm)
+    return min(max(bf + 1.0 / f, 0.0), amp), bf, amp
+
+
+def defocus_map(depth_m, accommodation_d) -> np.ndarray:
+    """ΔD = A − 1/z per pixel, D (float64); depth in metres, ``+inf`` allowed (1/z = 0)."""
+    z = np.asarray(depth_m, dtype=np.float64)
+    if np.any(~(z > 0)):
+        raise VrrInputError(
+            "`depth_m` must be > 0 m (or +inf) everywhere; fill missing depth first")
+    return accommodation_d - 1.0 / z
+
+
+class _KernelBank:
+    """Patient-view kernels per slice, computed on first request for all channels of a slice."""
+
+    def __init__(self, eye, *, pupil_mm, pixel_arcmin, weights, wavelengths_nm, lca, keep_tilt,
+                 sce, max_memory_bytes, workers):
+        self.eye = eye
+        self.kw = dict(pupil_mm=pupil_mm, pixel_arcmin=pixel_arcmin, lca=lca,
+                       keep_tilt=keep_tilt, sce=sce, view="patient", precision="single",
+                       max_memory_bytes=max_memory_bytes, workers=workers)
+        self.weights = weights
+        self.wavelengths = wavelengths_nm
+        self.cache: dict[float, np.ndarray] = {}
+        self.sizes: dict[float, int] = {}
+
+    def _size(self, d):
+        kw = self.kw
+        sizes = []
+        for w in (self.wavelengths.min(), self.wavelengths.max()):
+            c = self.eye.coefficients_for(kw["pupil_mm"], wavelength_nm=w, lca=kw["lca"],
+                                          keep_tilt=kw["keep_tilt"])
+            sizes.append(required_size(c, pupil_mm=kw["pupil_mm"], wavelength_nm=w,
+                                       pixel_arcmin=kw["pixel_arcmin"], defocus_d=d,
+                                       margin=TAIL_MARGIN))
+        return max(sizes)
+
+    def kernels(self, d):
+        key = round(float(d), 9)
+        if key not in self.cache:
+            import warnings
+
+            from .psf import TruncationWarning
+
+            size = self._size(d)
+            with warnings.catch_warnings():
+                # rendering kernels are cropped to a stated energy anyway (crop_energy)
+                warnings.simplefilter("ignore", TruncationWarning)
+                bank = psf_bank(self.eye, defocus_d=[d], wavelengths_nm=self.wavelengths,
+                                size=size, **self.kw)[0]
+            self.cache[key] = np.einsum("cw,wij->cij", self.weights, bank).astype(np.float32)
+            self.sizes[key] = size
+        return self.cache[key]
+
+    def __call__(self, d, channel):
+        k = self.kernels(d)
+        return k[0 if channel is None else channel]
+
+
+def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
+             accommodation_d=None, age_years=None, accommodation_max_d=None, step_d=0.125,
+             monochromatic_nm=None, lca=True, keep_tilt=False, correct=False, sce=False,
+             crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
+             explain: Callable | None = None, progress: Callable | None = None,
+             return_state=False):
+    """The scene as ``eye`` sees it, in linear light.
+
+    Parameters
+    ----------
+    scene : vrr.scene.Scene
+        Linear RGB (or one channel), depth in metres, pixel pitch in radians.
+    eye : vrr.eye.Eye, optional
+        The measured eye; default an aberration-free eye (data at 555 nm).
+    pupil_mm : float
+        Pupil diameter, mm (≤ the measured pupil).
+    focus_m : float, optional
+        Fixated distance, m (``inf`` allowed): the eye accommodates as a real one would.
+    accommodation_d : float, optional
+        Accommodation A, D (instead of ``focus_m``; no best-focus search).
+    age_years, accommodation_max_d : float, optional
+        Amplitude of accommodation: Hofstetter's average for an age (years), or given (D).
+    step_d : float
+        Slice spacing, D (default 1/8 D).
+    monochromatic_nm : float, optional
+        Every channel uses the monochromatic PSF at this wavelength, nm.
+    lca : bool
+        Longitudinal chromatic aberration (default on).
+    keep_tilt : bool
+        Keep the eye's tilt (it shifts the image).
+    correct : bool
+        The eye wears its ideal sphero-cylindrical correction (j = 3, 4, 5 removed).
+    sce : bool
+        Stiles–Crawford apodisation.
+    crop_energy : float
+        Energy kept when cropping each kernel (then renormalised).
+    occlusion_gap_d : float
+        Depth difference, D, beyond which nearer slices occlude farther ones
+        (:mod:`vrr.composite`).
+    workers : int
+        scipy.fft threads (−1: all cores).
+    max_memory_bytes : int, optional
+        Budget for one slice's or one PSF's FFT buffers, bytes.
+    explain, progress : callable, optional
+        ``explain(line)`` receives the plan; ``progress(done, total)`` after each slice.
+    return_state : bool
+        Also return the :class:`EyeState`.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+        Linear light; with ``return_state``, ``(image, state)``.
+    """
+    if not isinstance(scene, Scene):
+        raise VrrInputError("`scene` must be a vrr.scene.Scene (see vrr.scene.load_scene)")
+    eye = Eye.aberration_free() if eye is None else eye
+    p = float(pupil_mm)
+    if not (math.isfinite(p) and p > 0):
+        raise VrrInputError(f"`pupil_mm` must be a positive diameter in mm; got {pupil_mm}")
+    if not math.isinf(eye.pupil_mm) and p > eye.pupil_mm * (1 + 1e-12):
+        raise VrrInputError(f"`pupil_mm` must not exceed the measured pupil "
+                            f"({eye.pupil_mm:g} mm); got {p:g}")
+    notes = []
+    if correct:
+        eye = eye.corrected()
+        notes.append("correction: ideal sphero-cylinder (j = 3, 4, 5 removed at the measured "
+                     "pupil)")
+    a, bf, amp = eye_state(eye, pupil_mm=p, focus_m=focus_m, accommodation_d=accommodation_d,
+                           age_years=age_years, accommodation_max_d=accommodation_max_d)
+    channels = scene.rgb.shape[2]
+    if monochromatic_nm is not None:
+        w = float(monochromatic_nm)
+        if not (math.isfinite(w) and 380 <= w <= 780):
+            raise VrrInputError(
+                f"`monochromatic_nm` must be within 380–780 nm; got {monochromatic_nm}")
+        wl = np.array([w])
+        weights = np.ones((1, 1))
+        shared = True
+        notes.append(f"light: monochromatic {w:g} nm, one PSF per slice for every channel")
+    elif channels == 1:
+        wl = CHANNEL_WAVELENGTHS_NM
+        weights = luminance_weights(wl)
+        shared = True
+        notes.append("light: monochrome scene taken as luminance; PSFs weighted by V(λ) over "
+                     "400–700 nm, one PSF per slice")
+    else:
+        wl = CHANNEL_WAVELENGTHS_NM
+        weights = srgb_channel_weights(wl)
+        shared = False
+        notes.append("light: sRGB channels, PSFs weighted over 400–700 nm in 10 nm steps by the "
+                     "CIE 1931 functions in linear sRGB")
+    notes.append(f"chromatic aberration: {'on' if lca else 'off (--no-lca)'} "
+                 f"(re the eye data's {eye.wavelength_nm:g} nm)")
+    notes.append("tilt: " + ("kept (--keep-tilt)" if keep_tilt
+                             else "dropped (it only shifts the image)"))
+    notes.append(f"Stiles–Crawford: {'on' if sce else 'off'}")
+    state = EyeState(p, a, bf, amp, focus_m, lca, wl, notes)
+    pitch_arcmin = scene.pixel_pitch_rad / ARCMIN
+    if explain is not None:
+        explain(f"eye: {eye.name or 'aberration-free'} ({eye.side}), pupil {p:g} mm, data at "
+                f"{eye.wavelength_nm:g} nm")
+        if bf is not None:
+            explain(f"focus: fixating {focus_m:g} m, best focus {bf:+.3f} D, amplitude "
+                    f"{amp:g} D → accommodation A = {a:.3f} D")
+        else:
+            explain(f"focus: accommodation A = {a:.3f} D (given)")
+        for line in notes:
+            explain(line)
+        explain(f"scene: {scene.rgb.shape[1]}×{scene.rgb.shape[0]} px, {channels} channel(s), "
+                f"pixel {pitch_arcmin:.3f}′")
+    bank = _KernelBank(eye, pupil_mm=p, pixel_arcmin=pitch_arcmin, weights=weights,
+                       wavelengths_nm=wl, lca=lca, keep_tilt=keep_tilt, sce=sce,
+                       max_memory_bytes=max_memory_bytes, workers=workers)
+    dmap = defocus_map(scene.depth_m, a)
+    image = render_slices(scene.rgb, dmap, bank, step_d=step_d, depth_order="descending",
+                          occlusion_gap_d=occlusion_gap_d, shared_kernel=shared,
+                          crop_energy=crop_energy, workers=workers,
+                          max_memory_bytes=max_memory_bytes, progress=progress, explain=explain)
+    if not np.all(np.isfinite(image)):
+        raise RuntimeError("simulation produced non-finite values")
+    return (image, state) if return_state else image
