@@ -6,6 +6,7 @@ import scipy.fft
 import scipy.signal
 
 import vrr.blur
+import vrr.composite
 from vrr.blur import (
     SpectrumCache,
     crop_kernel,
@@ -326,6 +327,54 @@ def test_middle_layer_continues_behind_a_blurred_occluder():
     out = render_slices(rgb, defocus, lambda d, c: kernel[d], shared_kernel=True)
     expected = 0.5 * (1 - edge_blur(bar, disc(5)))
     np.testing.assert_allclose(out[:, :50, 0], expected[:, :50], atol=1e-5)
+
+
+def test_blurred_bump_on_an_in_focus_surface_opens_no_seam_to_the_background():
+    """A black surface (0 D) with a slightly nearer, blurred bump (−0.25 D, within the gap) and a
+    white background (+1 D) close by: the surface is opaque as a whole, no white line appears."""
+    rgb = np.zeros((60, 120, 1), np.float32)
+    defocus = np.zeros((60, 120))
+    rgb[:, 80:], defocus[:, 80:] = 1.0, 1.0
+    defocus[20:40, 55:70] = -0.25
+    out = render_slices(rgb, defocus, lambda d, c: gaussian(0.3 + 5 * abs(d)) if d else IDENTITY)
+    assert np.abs(out[:, :80]).max() < 1e-5
+    np.testing.assert_allclose(out[:, 80:], 1.0, atol=1e-5)
+
+
+def smooth_texture(shape, rng):
+    y, x = np.mgrid[0:shape[0], 0:shape[1]]
+    waves = [np.sin(rng.uniform(0, 0.15) * x + rng.uniform(0, 0.15) * y + rng.uniform(0, 6.3))
+             for _ in range(9)]
+    return (0.5 + np.stack([sum(waves[3 * c:3 * c + 3]) for c in range(3)], -1) / 8).astype(
+        np.float32)
+
+
+def test_cropped_boxes_give_the_frame_sized_result(monkeypatch):
+    """Working boxes are only an economy: growing every box to the frame changes nothing.
+
+    Scenes are layered like real ones (a far background, nearer rectangles drawn over farther
+    ones). Where a slice shows only through a hole in a nearer surface, frame-sized boxes would
+    continue it from its pixels far away and the boxes, rightly, do not: such scenes differ.
+    """
+    rng = np.random.default_rng(21)  # random rectangles at random depths over a smooth texture
+    cases = []
+    for _ in range(6):
+        shape = tuple(rng.integers(30, 90, 2))
+        defocus = np.full(shape, 3.0)
+        for depth in np.sort(rng.uniform(-2, 2.5, 4))[::-1]:
+            r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
+            h, w = rng.integers(3, 30, 2)
+            defocus[r:r + h, c:c + w] = depth
+        cases.append((smooth_texture(shape, rng), defocus))
+
+    def kernel(d, c):
+        return disc(int(min(12, abs(d) * 5)))
+
+    boxed = [render_slices(rgb, d, kernel) for rgb, d in cases]
+    monkeypatch.setattr(vrr.composite, "_grow", lambda box, margin, frame: (0, frame[0], 0,
+                                                                             frame[1]))
+    for (rgb, d), out in zip(cases, boxed, strict=True):
+        np.testing.assert_allclose(out, render_slices(rgb, d, kernel), atol=1e-5)
 
 
 def test_split_pixels_composite_to_their_colour_with_identity_kernels():

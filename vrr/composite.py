@@ -14,15 +14,18 @@ Depth order
     render the mapping from ΔD to distance must be monotonic, which it is for one eye state.
 
 Layers
-    Slice k is a premultiplied layer: colour ``α_k·c`` and coverage ``α_k``, with α_k the pixel's
-    interpolation weights (Σ_k α_k = 1 per pixel). Each is blurred with the slice's kernel
-    (``B_k``, per colour channel or one for all with ``shared_kernel``).
+    Slice k is a premultiplied layer: colour ``α_k·c`` and weight ``α_k``, with α_k the pixels'
+    interpolation weights (Σ_k α_k = 1 per pixel), filled in where the slice is hidden (below).
+    Each is blurred with the slice's kernel (``B_k``, per colour channel or one for all with
+    ``shared_kernel``).
 
 Occlusion only across a depth gap
     A slice occludes a farther one only when they are more than ``occlusion_gap_d`` apart (and
-    never when they are neighbours, which share pixels: the gap used is at least ``step_d``). With
-    ``O_k = Σ_{j nearer than k by more than the gap} B_j(α_j)`` the visibility of slice k is
-    ``V_k = 1 − min(O_k, 1)``, and the image is the normalised sum
+    never when they are neighbours, which share pixels: the gap used is at least ``step_d``). The
+    visibility of slice k is ``V_k = 1 − min(1, O_k)``, where O_k, the blurred coverage of its
+    occluders (slices nearer than k by more than the gap), is the larger of
+    ``Σ_j B_j(α_j)`` (their weights, which partition each pixel) and ``max_j B_j(ω_j)`` (their
+    occluding coverages ω_j, below); the image is the normalised sum
 
     ``R = Σ_k V_k·B_k(α_k·c) / Σ_k V_k·B_k(α_k)``.
 
@@ -41,28 +44,45 @@ Occlusion only across a depth gap
     neighbours: the result drifts towards the near side's colours and does not converge as the
     step shrinks. Against a normalised-scatter reference (a sine texture of amplitude 0.4 on a
     ramp from −1.5 to +1.5 D over 160 px, Gaussian blur σ = 0.3 + 5·|ΔD| px) its largest error was
-    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.014 and 0.021 with the 0.25 D
+    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.015 and 0.023 with the 0.25 D
     gap, 0.002 with 0.5 D (tests/test_composite.py checks the 1/8 D, 0.25 D case).
 
     The gap is a trade: a real occluding edge whose depth jump is no more than the gap is
     blended, not occluded (a bright halo as wide as the blur difference across the jump, e.g.
     about 1.3 px of σ for 0.25 D at 5 px/D); a steep continuous surface whose slices lie more
     than the gap apart within one blur radius occludes itself slightly (the same test from −4 to
-    +4 D over 160 px: 0.077 with 0.25 D, 0.037 with 0.5 D, 0.017 with 1 D).
+    +4 D over 160 px: 0.079 with 0.25 D, 0.041 with 0.5 D, 0.018 with 1 D).
 
 Hidden parts of a layer
     Where a pixel's farthest slice is nearer than slice k by more than the gap, slice k is hidden
-    there and its colour and coverage are unknown; yet a blurred occluder in front shows what is
-    behind its edges. They are reconstructed by nearest-valid fill (``distance_transform_edt(...,
-    return_indices=True)``): each hidden pixel takes the premultiplied colour and coverage of the
-    nearest pixel where the slice is not hidden (a pixel where something farther shows passes on
-    coverage 0, so a layer continues behind occluders but not past a visible background). The
-    fill covers the layer's *working box*: its bounding box grown by the largest blur radius among
-    the occluders whose blur reaches that box, as far behind an occluder's edge as that blur can
-    reveal, so a sharp occluder costs the layers behind it nothing. The farthest layer's working
-    box is the whole frame, so something is reconstructed behind every occluder. A filled part
-    counts in its layer's occluding coverage (``B_j`` of the filled coverage), so a layer
-    continued behind a blurred occluder also hides what lies farther behind it.
+    there and its colour and weight are unknown; yet a blurred occluder in front shows what is
+    behind its edges, and the layer's own blur spreads it (an in-focus occluder hides nothing of
+    a blurred background near its edge). They are reconstructed by nearest-valid fill
+    (``distance_transform_edt(..., return_indices=True)``): each hidden pixel takes the
+    premultiplied colour and weight of the nearest pixel where the slice is not hidden (a pixel
+    where something farther shows passes on weight 0, so a layer continues behind occluders but
+    not past a visible background). A filled part occludes in turn (``B_j`` of the filled
+    weight), so a layer continued behind a blurred occluder also hides what lies farther behind.
+
+    The occluding coverage ω_j is the filled weight, raised to 1 on the pixels whose farthest
+    slice is j (what lies behind them is not seen through them) and continued (1 or 0, from the
+    nearest pixel at slice j's depth or farther) behind the nearer slices within the gap of j.
+    Without it a blurred bump on an in-focus surface, both within the gap, would open a seam
+    along the bump's edge: the two blurred weights there sum to less than 1, and a far background
+    would show through a surface that is opaque as a whole. It enters through a maximum, not the
+    sum, so a continuous surface does not count the continuation on top of its own slices.
+
+    The fill covers the layer's *working box*: its bounding box grown by its own blur radius plus
+    the largest among the nearer slices that come that close, as far as hidden content can show;
+    nearest pixels are sought in a box grown once more, so that the working box's edge does not
+    decide them. The result equals that of frame-sized boxes (within 5·10⁻⁷ over 120 random
+    scenes of rectangles drawn far to near), except where a slice shows only through a hole in a
+    nearer surface: frame-sized boxes would continue it there from its pixels far away, these do
+    not and let what is seen through the hole fill in. The farthest layer is no exception: it
+    need not cover the frame as in plain "over" compositing, because the normalisation never
+    needs a background where no blur reveals one (every pixel's own slices weigh in), and a
+    frame-sized farthest layer would cost a full-frame FFT and fill for what may be a small patch
+    of sky.
 
 Borders
     The frame is extended by replicating its edge pixels (``np.pad(mode="edge")``), layer by layer:
@@ -80,8 +100,9 @@ Kernels
     kernel that crops to 1×1 is no blur and costs no FFT.
 
 Memory
-    Per slice, memory is proportional to its working box; the render also holds H×W×C sums and
-    coverage, and the blurred coverage of the slices within the gap of the current one.
+    Per slice, memory is proportional to its working box; the render also holds H×W×C sums,
+    weights and occluder coverages, and the blurred coverages of the slices within the gap of the
+    current one.
     ``max_memory_bytes`` bounds one slice's FFT buffers; a slice that needs more is refused with
     :class:`vrr.errors.VrrInputError` before any blurring starts. Splitting a slice into tiles to
     fit a budget is not implemented yet.
@@ -114,10 +135,17 @@ class _Layer:
     sizes_in: list[int]              # the callback's kernel sizes, before cropping
     radius: int                      # largest half-width among the kernels
     work: tuple[int, int, int, int]  # working box: content, hidden parts filled
+    margin: int                      # how far the working box reaches beyond the slice's box
     out: tuple[int, int, int, int]   # working box grown by the radius: where the blur lands
     pads: tuple[int, int, int, int]  # edge replication on frame sides: top, bottom, left, right
+    occludes: bool = False           # some slice lies farther than it by more than the gap
     fft_shape: tuple[int, int] | None = None
     fft_bytes: int = 0
+
+    @property
+    def cover_planes(self) -> int:
+        """Coverage-like planes blurred with it: weight, plus occluding coverage if it occludes."""
+        return 2 if self.occludes else 1
 
 
 def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125,
@@ -216,21 +244,27 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     cover_planes = 1 if shared_kernel else channels
     total = np.zeros_like(colour)                          # Σ V·B(a·c)
     weight = np.zeros((cover_planes, height, width), np.float32)   # Σ V·B(a)
-    occluded = np.zeros((cover_planes, height, width), np.float32)  # Σ B(a) of occluders so far
-    pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred coverage)
+    summed = np.zeros((cover_planes, height, width), np.float32)    # Σ B(weight) of occluders
+    surface = np.zeros((cover_planes, height, width), np.float32)   # max B(occluding coverage)
+    pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
     cache = blur.SpectrumCache()
     for done, layer in enumerate(layers[::-1], start=1):  # near to far
         here = sign * layer.slice.index
         while pending and here - pending[0][0] > gap_steps:
-            _, (r0, r1, c0, c1), cover = pending.popleft()
-            occluded[:, r0:r1, c0:c1] += cover
+            _, (r0, r1, c0, c1), cover, occluding = pending.popleft()
+            summed[:, r0:r1, c0:c1] += cover
+            np.maximum(surface[:, r0:r1, c0:c1], occluding, out=surface[:, r0:r1, c0:c1])
         planes = _layer_planes(layer, colour, farthest, here, gap_steps)
-        blurred_colour, blurred_cover = _blur_layer(layer, planes, shared_kernel, workers, cache)
+        blurred_colour, covers = _blur_layer(layer, planes, channels, shared_kernel, workers,
+                                             cache)
         r0, r1, c0, c1 = layer.out
-        visible = 1.0 - np.minimum(occluded[:, r0:r1, c0:c1], 1.0)
+        visible = np.maximum(summed[:, r0:r1, c0:c1], surface[:, r0:r1, c0:c1])
+        np.minimum(visible, 1.0, out=visible)
+        np.subtract(1.0, visible, out=visible)
         total[:, r0:r1, c0:c1] += visible * blurred_colour
-        weight[:, r0:r1, c0:c1] += visible * blurred_cover
-        pending.append((here, layer.out, blurred_cover))
+        weight[:, r0:r1, c0:c1] += visible * covers[0]
+        if layer.occludes:
+            pending.append((here, layer.out, covers[0], covers[1]))
         if progress is not None:
             progress(done, len(layers))
     np.maximum(weight, np.float32(1e-12), out=weight)
@@ -288,26 +322,26 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
             sizes.append(np.shape(raw)[0])
         radius = max(k.shape[0] // 2 for k in kernels)
         layers.append(_Layer(slice=sl, kernels=kernels, sizes_in=sizes, radius=radius,
-                             work=(0, 0, 0, 0), out=(0, 0, 0, 0), pads=(0, 0, 0, 0)))
+                             work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0), pads=(0, 0, 0, 0)))
 
     boxes = np.array([layer.slice.box for layer in layers], dtype=np.int64).reshape(-1, 4)
     radii = np.array([layer.radius for layer in layers], dtype=np.int64)
     farness = np.array([sign * layer.slice.index for layer in layers], dtype=np.int64)
     for i, layer in enumerate(layers):
-        if i == 0:
-            work = (0, height, 0, width)  # the farthest layer is the background everywhere
-        else:
-            # Occluders (nearer by more than the gap) whose blur reaches this slice's box can
-            # reveal it that far behind their edges.
-            b = boxes[i]
-            occluder = farness[i] - farness > gap_steps
-            rq, bq = radii[occluder], boxes[occluder]
-            reach = ((bq[:, 0] - rq < b[1]) & (bq[:, 1] + rq > b[0])
-                     & (bq[:, 2] - rq < b[3]) & (bq[:, 3] + rq > b[2]))
-            margin = int(rq[reach].max()) if reach.any() else 0
-            work = _grow(tuple(int(v) for v in b), margin, frame)
+        # What lies behind a nearer slice's edge shows in the image as far as that slice's blur
+        # reveals it plus this slice's own blur spreads it: the margin, for the nearer slices
+        # that come that close to this slice's box.
+        b = boxes[i]
+        layer.occludes = bool(np.any(farness - farness[i] > gap_steps))
+        nearer = farness[i] - farness > 0
+        reach = radii[nearer] + radii[i]
+        bq = boxes[nearer]
+        near = ((bq[:, 0] - reach < b[1]) & (bq[:, 1] + reach > b[0])
+                & (bq[:, 2] - reach < b[3]) & (bq[:, 3] + reach > b[2]))
+        margin = int(reach[near].max()) if near.any() else 0
+        work = _grow(tuple(int(v) for v in b), margin, frame)
         r = layer.radius
-        layer.work = work
+        layer.work, layer.margin = work, margin
         layer.out = _grow(work, r, frame)
         layer.pads = (r if work[0] == 0 else 0, r if work[1] == height else 0,
                       r if work[2] == 0 else 0, r if work[3] == width else 0)
@@ -335,11 +369,13 @@ def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
     in_shape = (wr1 - wr0 + top + bottom, wc1 - wc0 + left + right)
     start, shape = _out_window(layer)
     layer.fft_shape = blur.padded_shape(in_shape, layer.radius, out_start=start, out_shape=shape)
-    n = len(_blurred_channels(layer, channels, shared))
-    layer.fft_bytes = (blur.fft_buffer_bytes(layer.fft_shape, planes=channels + 1, kernels=1)
-                       if shared else
-                       blur.fft_buffer_bytes(layer.fft_shape, planes=n + 1, kernels=n,
-                                             outputs=2 * n))
+    extra = layer.cover_planes
+    if shared:
+        layer.fft_bytes = blur.fft_buffer_bytes(layer.fft_shape, planes=channels + extra)
+    else:
+        n = len(_blurred_channels(layer, channels, shared))
+        layer.fft_bytes = blur.fft_buffer_bytes(layer.fft_shape, planes=n + extra, kernels=n,
+                                                outputs=n * (1 + extra))
 
 
 def _out_window(layer: _Layer):
@@ -352,31 +388,68 @@ def _out_window(layer: _Layer):
 
 def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here: int,
                   gap_steps: float) -> np.ndarray:
-    """Premultiplied colour planes and coverage (the slice weights) over the working box.
+    """Premultiplied colour, weight and (for an occluder) occluding coverage over the working box.
 
-    Returns (C + 1, h, w). Where the slice is hidden (a pixel whose farthest slice is nearer than
-    this one by more than the gap), both are filled from the nearest pixel where it is not.
+    Returns (C + 1, h, w) or (C + 2, h, w). Where the slice is hidden behind an occluder (a pixel
+    whose farthest slice is nearer than this one by more than the gap) colour and weight are
+    filled from the nearest pixel where it is not. The occluding coverage is the weight, but 1
+    where this is the pixel's farthest slice, and continued (1 or 0, from the nearest pixel at
+    this slice's depth or farther) behind nearer slices within the gap: a surface occludes what is
+    far behind it as a whole, even where its nearer, more blurred parts let light through on
+    their own. The nearest pixels are sought
+    over the working box grown once more by its margin, so that the box's edge does not decide
+    them.
     """
     r0, r1, c0, c1 = layer.work
     channels = colour.shape[0]
-    planes = np.empty((channels + 1, r1 - r0, c1 - c0), dtype=np.float32)
-    cover = planes[channels]
-    cover[...] = layer.slice.weight_map(layer.work)
-    np.multiply(colour[:, r0:r1, c0:c1], cover, out=planes[:channels])
-    hidden = here - farthest[r0:r1, c0:c1] > gap_steps
+    height, width = farthest.shape
+    planes = np.empty((channels + layer.cover_planes, r1 - r0, c1 - c0), dtype=np.float32)
+    behind = here - farthest[r0:r1, c0:c1]  # > 0: the pixel lies wholly nearer than this slice
+    hidden = behind > gap_steps
+    nearer = behind > 0
+    within = nearer & ~hidden
+    if hidden.any() or (layer.occludes and within.any()):
+        # The search box, and the working box's place in it.
+        e0, e1, f0, f1 = _grow(layer.work, layer.margin, (height, width))
+        inner = (slice(None), slice(r0 - e0, r1 - e0), slice(c0 - f0, c1 - f0))
+        behind_e = here - farthest[e0:e1, f0:f1]
+        weight_e = layer.slice.weight_map((e0, e1, f0, f1))
     if hidden.any():
-        rows, cols = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-        source = rows.astype(np.intp) * hidden.shape[1] + cols  # itself where not hidden
-        planes = np.take(planes.reshape(channels + 1, -1), source.ravel(), axis=1)
-        planes = planes.reshape((channels + 1,) + hidden.shape)
+        content = np.empty((channels + 1,) + weight_e.shape, dtype=np.float32)
+        np.multiply(colour[:, e0:e1, f0:f1], weight_e, out=content[:channels])
+        content[channels] = weight_e
+        planes[:channels + 1] = _nearest_fill(content, behind_e > gap_steps)[inner]
+    else:
+        planes[channels] = layer.slice.weight_map(layer.work)
+        np.multiply(colour[:, r0:r1, c0:c1], planes[channels], out=planes[:channels])
+    if layer.occludes:
+        occluding = planes[channels + 1]
+        occluding[...] = planes[channels]
+        occluding[behind == 0] = 1.0  # this is the pixel's farthest slice: nothing shows behind
+        if within.any():
+            present = (weight_e > 0).astype(np.float32)[None]
+            continued = _nearest_fill(present, behind_e > 0)[inner][0]
+            occluding[within] = continued[within]
     return planes
 
 
-def _blur_layer(layer: _Layer, planes: np.ndarray, shared: bool, workers, cache):
-    """Blurred premultiplied colour (C, oh, ow) and coverage (1 or C, oh, ow) over ``layer.out``."""
-    channels = planes.shape[0] - 1
+def _nearest_fill(planes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
+    """Planes (P, h, w) with each ``hidden`` pixel given the values of the nearest other pixel."""
+    rows, cols = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+    source = rows.astype(np.intp) * hidden.shape[1] + cols  # itself where not hidden
+    filled = np.take(planes.reshape(planes.shape[0], -1), source.ravel(), axis=1)
+    return filled.reshape(planes.shape)
+
+
+def _blur_layer(layer: _Layer, planes: np.ndarray, channels: int, shared: bool, workers, cache):
+    """Blurred planes over ``layer.out``: colour (C, oh, ow) and coverages (K, 1 or C, oh, ow).
+
+    The first C planes are colour channels, each blurred with its channel's kernel; each of the
+    K coverage-like planes after them is blurred with every channel's kernel (or the shared one).
+    """
+    extra = planes.shape[0] - channels
     if layer.radius == 0:  # every kernel is 1×1 (sum 1): no blur, no FFT; out == work
-        return planes[:channels], planes[channels:]
+        return planes[:channels], planes[channels:, None]
     top, bottom, left, right = layer.pads
     if top or bottom or left or right:
         planes = np.pad(planes, ((0, 0), (top, bottom), (left, right)), mode="edge")
@@ -387,29 +460,34 @@ def _blur_layer(layer: _Layer, planes: np.ndarray, shared: bool, workers, cache)
         spec *= cache.spectrum(layer.kernels[0], shape, workers=workers)
         out = blur.spectrum_to_image(spec, shape, out_start=start, out_shape=out_shape,
                                      workers=workers)
-        return out[:channels], np.clip(out[channels:], 0.0, 1.0)
+        return out[:channels], np.clip(out[channels:, None], 0.0, 1.0)
 
     sharp = [c for c in range(channels) if layer.kernels[c].shape[0] == 1]
     soft = [c for c in range(channels) if layer.kernels[c].shape[0] > 1]
-    spec = blur.image_spectrum(planes[soft + [channels]], shape, workers=workers)
-    products = np.empty((2 * len(soft),) + spec.shape[1:], dtype=spec.dtype)
+    covers = list(range(channels, channels + extra))
+    spec = blur.image_spectrum(planes[soft + covers], shape, workers=workers)
+    n = len(soft)
+    products = np.empty((n * (1 + extra),) + spec.shape[1:], dtype=spec.dtype)
     for i, c in enumerate(soft):
         kspec = cache.spectrum(layer.kernels[c], shape, workers=workers)
         np.multiply(spec[i], kspec, out=products[i])
-        np.multiply(spec[-1], kspec, out=products[len(soft) + i])
+        for e in range(extra):
+            np.multiply(spec[n + e], kspec, out=products[n * (1 + e) + i])
     out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
                                  workers=workers)
     blurred_colour = np.empty((channels,) + out_shape, dtype=np.float32)
-    blurred_cover = np.empty((channels,) + out_shape, dtype=np.float32)
+    blurred_covers = np.empty((extra, channels) + out_shape, dtype=np.float32)
     for i, c in enumerate(soft):
         blurred_colour[c] = out[i]
-        blurred_cover[c] = out[len(soft) + i]
+        for e in range(extra):
+            blurred_covers[e, c] = out[n * (1 + e) + i]
     if sharp:  # 1×1 kernels in some channels: those pass through, unblurred
-        window = blur.window(planes[sharp + [channels]], start, out_shape)
-        blurred_colour[sharp] = window[:-1]
-        blurred_cover[sharp] = window[-1]
-    np.clip(blurred_cover, 0.0, 1.0, out=blurred_cover)
-    return blurred_colour, blurred_cover
+        window = blur.window(planes[sharp + covers], start, out_shape)
+        blurred_colour[sharp] = window[:len(sharp)]
+        for e in range(extra):
+            blurred_covers[e, sharp] = window[len(sharp) + e]
+    np.clip(blurred_covers, 0.0, 1.0, out=blurred_covers)
+    return blurred_colour, blurred_covers
 
 
 def _explain_lines(plan, layers, depth_order, energy, gap):
