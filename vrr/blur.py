@@ -142,7 +142,7 @@ def spectrum_to_image(spectrum, shape, *, out_start=(0, 0), out_shape, workers=N
     full = scipy.fft.irfft2(spectrum, s=tuple(shape), axes=(-2, -1), workers=workers)
     for axis, (t0, m) in zip((-2, -1), zip(out_start, out_shape, strict=True), strict=True):
         full = _take_wrapped(full, axis, int(t0), int(m))
-    return np.ascontiguousarray(full, dtype=np.float32)
+    return full.astype(np.float32, copy=False)  # a view of the grid where no wrap is needed
 
 
 def _take_wrapped(a: np.ndarray, axis: int, start: int, length: int) -> np.ndarray:

@@ -190,7 +190,13 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     Returns
     -------
     ndarray of float32, shape (H, W, C)
-        Linear light, in the unit of ``rgb``.
+        Linear light, in the unit of ``rgb``, within each channel's input range.
+
+    Raises
+    ------
+    VrrInputError
+        A bad image, map, option or kernel (naming it), or a slice whose FFT buffers exceed
+        ``max_memory_bytes``; raised before any blurring starts.
     """
     image, defocus = _check_inputs(rgb, defocus_d)
     if not callable(kernel_for):
@@ -396,9 +402,8 @@ def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here:
     where this is the pixel's farthest slice, and continued (1 or 0, from the nearest pixel at
     this slice's depth or farther) behind nearer slices within the gap: a surface occludes what is
     far behind it as a whole, even where its nearer, more blurred parts let light through on
-    their own. The nearest pixels are sought
-    over the working box grown once more by its margin, so that the box's edge does not decide
-    them.
+    their own. The nearest pixels are sought over the working box grown once more by its margin,
+    so that the box's edge does not decide them.
     """
     r0, r1, c0, c1 = layer.work
     channels = colour.shape[0]
