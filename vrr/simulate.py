@@ -33,7 +33,8 @@ class EyeState:
     """What the eye does in a simulation (for ``--explain`` and scripts).
 
     Attributes: pupil_mm (mm), accommodation_d (A, D), best_focus_d (D, None when not searched),
-    amplitude_d (D), focus_m (m or None), lca (bool), wavelengths_nm (nm), notes (why).
+    amplitude_d (D), focus_m (m or None), lca (bool), wavelengths_nm (nm), notes (why), and
+    kernel_sizes: {slice ΔD (D): PSF size in pixels before cropping}, filled in by the render.
     """
 
     pupil_mm: float
@@ -44,6 +45,7 @@ class EyeState:
     lca: bool
     wavelengths_nm: np.ndarray
     notes: list[str] = field(default_factory=list)
+    kernel_sizes: dict = field(default_factory=dict)
 
 
 def eye_state(eye: Eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=None,
@@ -260,4 +262,5 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
                           max_memory_bytes=max_memory_bytes, progress=progress, explain=explain)
     if not np.all(np.isfinite(image)):
         raise RuntimeError("simulation produced non-finite values")
+    state.kernel_sizes = dict(bank.sizes)
     return (image, state) if return_state else image
