@@ -44,14 +44,14 @@ Occlusion only across a depth gap
     neighbours: the result drifts towards the near side's colours and does not converge as the
     step shrinks. Against a normalised-scatter reference (a sine texture of amplitude 0.4 on a
     ramp from −1.5 to +1.5 D over 160 px, Gaussian blur σ = 0.3 + 5·|ΔD| px) its largest error was
-    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.015 and 0.023 with the 0.25 D
+    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.016 and 0.022 with the 0.25 D
     gap, 0.002 with 0.5 D (tests/test_composite.py checks the 1/8 D, 0.25 D case).
 
     The gap is a trade: a real occluding edge whose depth jump is no more than the gap is
     blended, not occluded (a bright halo as wide as the blur difference across the jump, e.g.
     about 1.3 px of σ for 0.25 D at 5 px/D); a steep continuous surface whose slices lie more
     than the gap apart within one blur radius occludes itself slightly (the same test from −4 to
-    +4 D over 160 px: 0.079 with 0.25 D, 0.041 with 0.5 D, 0.018 with 1 D).
+    +4 D over 160 px: 0.079 with 0.25 D, 0.039 with 0.5 D, 0.018 with 1 D).
 
 Hidden parts of a layer
     Where a pixel's farthest slice is nearer than slice k by more than the gap, slice k is hidden
@@ -64,9 +64,10 @@ Hidden parts of a layer
     not past a visible background). A filled part occludes in turn (``B_j`` of the filled
     weight), so a layer continued behind a blurred occluder also hides what lies farther behind.
 
-    The occluding coverage ω_j is the filled weight, raised to 1 on the pixels whose farthest
-    slice is j (what lies behind them is not seen through them) and continued (1 or 0, from the
-    nearest pixel at slice j's depth or farther) behind the nearer slices within the gap of j.
+    The occluding coverage ω_j is the filled weight, raised to 1 on the pixels whose defocus is
+    nearest slice j (weight ≥ 0.5: what lies behind a pixel is not seen through it, and its own
+    slice's kernel is the closer one) and continued (1 or 0, from the nearest pixel at slice j's
+    depth or farther) behind the nearer slices within the gap of j.
     Without it a blurred bump on an in-focus surface, both within the gap, would open a seam
     along the bump's edge: the two blurred weights there sum to less than 1, and a far background
     would show through a surface that is opaque as a whole. It enters through a maximum, not the
@@ -399,11 +400,11 @@ def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here:
     Returns (C + 1, h, w) or (C + 2, h, w). Where the slice is hidden behind an occluder (a pixel
     whose farthest slice is nearer than this one by more than the gap) colour and weight are
     filled from the nearest pixel where it is not. The occluding coverage is the weight, but 1
-    where this is the pixel's farthest slice, and continued (1 or 0, from the nearest pixel at
-    this slice's depth or farther) behind nearer slices within the gap: a surface occludes what is
-    far behind it as a whole, even where its nearer, more blurred parts let light through on
-    their own. The nearest pixels are sought over the working box grown once more by its margin,
-    so that the box's edge does not decide them.
+    where this is the slice nearest the pixel's defocus, and continued (1 or 0, from the nearest
+    pixel at this slice's depth or farther) behind nearer slices within the gap: a surface
+    occludes what is far behind it as a whole, even where its nearer, more blurred parts let
+    light through on their own. The nearest pixels are sought over the working box grown once
+    more by its margin, so that the box's edge does not decide them.
     """
     r0, r1, c0, c1 = layer.work
     channels = colour.shape[0]
@@ -430,7 +431,8 @@ def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here:
     if layer.occludes:
         occluding = planes[channels + 1]
         occluding[...] = planes[channels]
-        occluding[behind == 0] = 1.0  # this is the pixel's farthest slice: nothing shows behind
+        # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
+        occluding[planes[channels] >= 0.5] = 1.0
         if within.any():
             present = (weight_e > 0).astype(np.float32)[None]
             continued = _nearest_fill(present, behind_e > 0)[inner][0]
