@@ -305,11 +305,15 @@ def test_in_focus_black_bar_before_blurred_texture_stays_within_the_texture():
     assert near.max() <= texture.max() + 1e-6 and near.min() >= texture.min() - 1e-6
 
 
-def test_blurred_black_bar_before_in_focus_white_is_one_minus_blurred_mask():
+@pytest.mark.parametrize("bar_d", [-1.0, -1.0 + 1e-7])
+def test_blurred_black_bar_before_in_focus_white_is_one_minus_blurred_mask(bar_d):
+    """Also with the bar a hair off its slice: the farther slice's 10⁻⁶ share and its different
+    kernel must not change how the bar occludes."""
     mask = bar_scene()
     rgb = np.repeat((1 - mask)[..., None], 3, axis=2).astype(np.float32)
-    defocus = np.where(mask > 0, -1.0, 0.0)  # bar nearer: smaller ΔD
-    out = render_slices(rgb, defocus, lambda d, c: disc(6) if d else IDENTITY, shared_kernel=True)
+    defocus = np.where(mask > 0, bar_d, 0.0)  # bar nearer: smaller ΔD
+    kernels = {-1.0: disc(6), -0.875: disc(4), 0.0: IDENTITY}
+    out = render_slices(rgb, defocus, lambda d, c: kernels[d], shared_kernel=True)
     expected = 1 - edge_blur(mask, disc(6))
     for c in range(3):
         np.testing.assert_allclose(out[..., c], expected, atol=1e-4, rtol=0)
