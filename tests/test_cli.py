@@ -1,4 +1,4 @@
-"""The `vrr psf` and `vrr eye` command-line contract: outputs, orientation, errors and exit codes."""
+"""The `vrr psf` and `vrr eye` command-line contract: outputs, orientation, errors, exit codes."""
 
 import json
 import os

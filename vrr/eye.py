@@ -449,7 +449,14 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
     1/150 of the range, with a coarse pupil sampling; then refines the best step with a bounded
     Brent search at full sampling.
     """
-    c = np.asarray(coefficients_um, dtype=float)
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
+
+
+@lru_cache(maxsize=64)
+def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
+    # cached: a simulation and its explanation ask for the same eye's best focus more than once
+    c = np.frombuffer(coeff_key, dtype=float)
     if not np.any(c[3:] if c.size > 3 else c[:0]):
         return 0.0
     m2 = _refraction_from(c, pupil_mm, False)["M"]

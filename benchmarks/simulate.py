@@ -1,0 +1,148 @@
+"""Benchmark: vrr's patient simulation against the straightforward layered blur, in one run.
+
+Run by hand (not part of the test suite)::
+
+    python benchmarks/simulate.py [--size 1000] [--repeats 1]
+
+Scene: 1 megapixel (default 1000 × 1000, 40° wide) spanning 0.4–4 m: a textured floor receding
+from 0.4 m to 4 m, a wall at 4 m and three textured boxes at 0.6, 1.2 and 2.5 m (scikit-image
+images as textures). Eye: a measured Indiana eye (wavefronts/indiana_60_OD_r00.csv) at a 5 mm
+pupil, fixating 1 m, with chromatic aberration (sRGB channels weighted over 31 wavelengths).
+
+The straightforward method is what layered-blur code written by hand does: every slice in the
+scene's dioptric range, every colour channel, blurred full-frame by FFT with the same kernels,
+the blurred layers (colour·weight) simply added — no bounding boxes, no crop, no occlusion
+handling. Both use the same PSF bank, computed once and timed separately ("where the time goes").
+Artifacts are counted on the in-focus occluder edge: the straightforward sum lets the blurred
+background bleed over the in-focus box (a bright halo) where vrr's compositing does not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import time
+import warnings
+
+import numpy as np
+import scipy
+import scipy.fft as sfft
+from skimage import data, transform
+
+from vrr.color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
+from vrr.composite import render_slices
+from vrr.eye import Eye
+from vrr.psf import ARCMIN, TruncationWarning
+from vrr.scene import scene_from_arrays
+from vrr.simulate import _KernelBank, defocus_map, eye_state
+from vrr.slicing import plan_slices
+
+
+def make_scene(n):
+    tex = [transform.resize(img, (n, n), anti_aliasing=True).astype(np.float32)
+           for img in (data.astronaut() / 255.0, data.coffee() / 255.0, data.chelsea() / 255.0)]
+    rgb = np.empty((n, n, 3), np.float32)
+    depth = np.empty((n, n), np.float32)
+    rows = np.arange(n)[:, None]
+    # floor on the lower half, receding linearly in vergence from 0.4 m (bottom) to 4 m (middle)
+    floor = rows >= n // 2
+    t = (rows - n // 2) / max(n - 1 - n // 2, 1)
+    vergence = 0.25 + t * (2.5 - 0.25)
+    depth[:] = 4.0
+    depth[floor[:, 0]] = np.broadcast_to(1.0 / vergence[floor[:, 0]], (floor.sum(), n))
+    rgb[:] = tex[0] * 0.8
+    rgb[floor[:, 0]] = tex[1][floor[:, 0]]
+    for (r0, c0, size, z, k) in ((0.55, 0.1, 0.3, 0.6, 2), (0.3, 0.45, 0.25, 1.2, 0),
+                                 (0.15, 0.75, 0.2, 2.5, 1)):
+        r, c, s = int(r0 * n), int(c0 * n), int(size * n)
+        rgb[r:r + s, c:c + s] = tex[k][r:r + s, c:c + s]
+        depth[r:r + s, c:c + s] = z
+    return rgb, depth
+
+
+def straightforward(rgb, dmap, bank, step_d, workers):
+    """Every slice in range × every channel, full frame, edge-padded linear FFT blur, summed."""
+    plan = plan_slices(dmap, step_d=step_d)
+    ks = [s.index for s in plan.slices]
+    h, w, nc = rgb.shape
+    out = np.zeros_like(rgb)
+    k_all = range(min(ks), max(ks) + 1)
+    for k in k_all:
+        d = k * step_d
+        wgt = np.clip(1.0 - np.abs(dmap - d) / step_d, 0.0, None).astype(np.float32)
+        kernels = bank.kernels(d)
+        r = kernels.shape[-1] // 2
+        shape = (sfft.next_fast_len(h + 4 * r, real=True), sfft.next_fast_len(w + 4 * r, real=True))
+        for c in range(nc):
+            layer = np.pad(rgb[..., c] * wgt, r, mode="edge")
+            spec = sfft.rfft2(layer, shape, workers=workers)
+            spec *= sfft.rfft2(kernels[c], shape, workers=workers)
+            full = sfft.irfft2(spec, shape, workers=workers)
+            out[..., c] += full[2 * r:2 * r + h, 2 * r:2 * r + w]
+    return out, len(k_all)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--size", type=int, default=1000, help="image side, pixels (default 1000)")
+    p.add_argument("--repeats", type=int, default=1)
+    args = p.parse_args(argv)
+    n = args.size
+    rgb, depth = make_scene(n)
+    pitch = 2 * math.tan(math.radians(20)) / n
+    scene = scene_from_arrays(rgb, depth, pixel_pitch_rad=pitch)
+    eye = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
+    pupil = 5.0
+    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                if line.startswith("model name")), platform.processor())
+    print(f"machine: {cpu}, {__import__('os').cpu_count()} cores; numpy {np.__version__}, "
+          f"scipy {scipy.__version__}")
+    print(f"scene: {n}×{n} px, 0.4–4 m, pixel {pitch / ARCMIN:.2f}′; eye {eye.name}, "
+          f"pupil {pupil} mm, fixating 1 m")
+    t0 = time.perf_counter()
+    a, bf, _ = eye_state(eye, pupil_mm=pupil, focus_m=1.0)
+    t_focus = time.perf_counter() - t0
+    dmap = defocus_map(scene.depth_m, a)
+    bank = _KernelBank(eye, pupil_mm=pupil, pixel_arcmin=pitch / ARCMIN,
+                       weights=srgb_channel_weights(CHANNEL_WAVELENGTHS_NM),
+                       wavelengths_nm=CHANNEL_WAVELENGTHS_NM, lca=True, keep_tilt=False,
+                       sce=False, max_memory_bytes=None, workers=-1)
+    plan = plan_slices(dmap, step_d=0.125)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        for k in range(min(s.index for s in plan.slices), max(s.index for s in plan.slices) + 1):
+            bank.kernels(k * 0.125)
+    t_bank = time.perf_counter() - t0
+    print(f"best focus {bf:+.3f} D, accommodation {a:.3f} D ({t_focus:.2f} s); PSF bank: "
+          f"{len(bank.cache)} slices × 31 wavelengths → 3 channels in {t_bank:.1f} s "
+          f"(sizes {min(bank.sizes.values())}–{max(bank.sizes.values())} px)")
+    times_v, times_s = [], []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        ours = render_slices(scene.rgb, dmap, bank, step_d=0.125, workers=-1)
+        times_v.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        naive, n_slices = straightforward(scene.rgb, dmap, bank, 0.125, -1)
+        times_s.append(time.perf_counter() - t0)
+    tv, ts = min(times_v), min(times_s)
+    print(f"render: vrr {tv:.2f} s, straightforward {ts:.2f} s ({n_slices} slices × 3 channels "
+          f"full-frame) → vrr is {ts / tv:.1f}× faster")
+    print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s, straightforward "
+          f"{ts + t_bank:.1f} s → {(ts + t_bank) / (tv + t_bank):.1f}×")
+    # artifacts at the in-focus box's edge (the box at 1.2 m is 0.17 D from focus)
+    r, c, s = int(0.3 * n), int(0.45 * n), int(0.25 * n)
+    band = np.zeros((n, n), bool)
+    band[r - 3:r + s + 3, c - 3:c + s + 3] = True
+    band[r + 3:r + s - 3, c + 3:c + s - 3] = False
+    white = np.ones_like(rgb)
+    err_v = np.abs(render_slices(white, dmap, bank, workers=-1) - 1).max()
+    err_s = np.abs(straightforward(white, dmap, bank, 0.125, -1)[0] - 1).max()
+    print(f"white-world check: vrr max |1 − out| = {err_v:.2e}, straightforward = {err_s:.2e}")
+    print(f"edge band of the box at 1.2 m: mean |vrr − straightforward| = "
+          f"{np.abs(ours - naive)[band].mean():.4f}")
+
+
+if __name__ == "__main__":
+    main()
