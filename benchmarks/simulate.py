@@ -39,6 +39,14 @@ from vrr.simulate import _KernelBank, defocus_map, eye_state
 from vrr.slicing import plan_slices
 
 
+def make_ramp_scene(n):
+    """A textured plane receding from 0.4 m (bottom row) to 4 m (top row), linear in vergence."""
+    tex = transform.resize(data.astronaut() / 255.0, (n, n), anti_aliasing=True)
+    vergence = np.linspace(0.25, 2.5, n, dtype=np.float32)[:, None]
+    depth = np.broadcast_to(1.0 / vergence, (n, n)).astype(np.float32)
+    return tex.astype(np.float32), depth
+
+
 def make_scene(n):
     tex = [transform.resize(img, (n, n), anti_aliasing=True).astype(np.float32)
            for img in (data.astronaut() / 255.0, data.coffee() / 255.0, data.chelsea() / 255.0)]
@@ -87,9 +95,11 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", type=int, default=1000, help="image side, pixels (default 1000)")
     p.add_argument("--repeats", type=int, default=1)
+    p.add_argument("--scene", choices=("objects", "ramp"), default="objects",
+                   help="objects: floor, wall and boxes; ramp: one plane receding 0.4–4 m")
     args = p.parse_args(argv)
     n = args.size
-    rgb, depth = make_scene(n)
+    rgb, depth = (make_scene if args.scene == "objects" else make_ramp_scene)(n)
     pitch = 2 * math.tan(math.radians(20)) / n
     scene = scene_from_arrays(rgb, depth, pixel_pitch_rad=pitch)
     eye = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
@@ -131,17 +141,12 @@ def main(argv=None):
           f"full-frame) → vrr is {ts / tv:.1f}× faster")
     print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s, straightforward "
           f"{ts + t_bank:.1f} s → {(ts + t_bank) / (tv + t_bank):.1f}×")
-    # artifacts at the in-focus box's edge (the box at 1.2 m is 0.17 D from focus)
-    r, c, s = int(0.3 * n), int(0.45 * n), int(0.25 * n)
-    band = np.zeros((n, n), bool)
-    band[r - 3:r + s + 3, c - 3:c + s + 3] = True
-    band[r + 3:r + s - 3, c + 3:c + s - 3] = False
     white = np.ones_like(rgb)
     err_v = np.abs(render_slices(white, dmap, bank, workers=-1) - 1).max()
     err_s = np.abs(straightforward(white, dmap, bank, 0.125, -1)[0] - 1).max()
-    print(f"white-world check: vrr max |1 − out| = {err_v:.2e}, straightforward = {err_s:.2e}")
-    print(f"edge band of the box at 1.2 m: mean |vrr − straightforward| = "
-          f"{np.abs(ours - naive)[band].mean():.4f}")
+    print(f"white-world check (an artifact count): vrr max |1 − out| = {err_v:.2e}, "
+          f"straightforward = {err_s:.2e}")
+    print(f"mean |vrr − straightforward| over the image: {np.abs(ours - naive).mean():.4f}")
 
 
 if __name__ == "__main__":
