@@ -22,6 +22,15 @@ CHANNEL_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
 ENCODINGS = ("linear", "srgb")
 
 
+def _cie1931(wavelengths_nm):
+    """(wavelengths, x̄ȳz̄ of shape (3, n)) from the CIE 1931 2° observer, checked for domain."""
+    wl = np.asarray(wavelengths_nm, dtype=float).ravel()
+    if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
+        raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    return wl, np.stack([np.interp(wl, cmfs.wavelengths, cmfs.values[:, i]) for i in range(3)])
+
+
 def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     """Weights of each wavelength in each linear-sRGB channel.
 
@@ -39,11 +48,7 @@ def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     ndarray, shape (3, n)
         Rows R, G, B; each row sums to 1. Dimensionless.
     """
-    wl = np.asarray(wavelengths_nm, dtype=float).ravel()
-    if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
-        raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
-    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    xyz = np.stack([np.interp(wl, cmfs.wavelengths, cmfs.values[:, i]) for i in range(3)])
+    wl, xyz = _cie1931(wavelengths_nm)
     rgb = colour.RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB @ xyz
     rgb = np.clip(rgb, 0.0, None)
     sums = rgb.sum(axis=1, keepdims=True)
@@ -67,12 +72,8 @@ def luminance_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     -------
     ndarray, shape (1, n)
     """
-    wl = np.asarray(wavelengths_nm, dtype=float).ravel()
-    if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
-        raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
-    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    y = np.interp(wl, cmfs.wavelengths, cmfs.values[:, 1])
-    return (y / y.sum())[None, :]
+    _, xyz = _cie1931(wavelengths_nm)
+    return (xyz[1] / xyz[1].sum())[None, :]
 
 
 def decode(image, encoding: str) -> np.ndarray:
