@@ -1,0 +1,48 @@
+"""Colour glue: sRGB channel weights over wavelength, luminance weights, encodings."""
+
+import numpy as np
+import pytest
+
+from vrr.color import (
+    CHANNEL_WAVELENGTHS_NM,
+    decode,
+    encode,
+    luminance_weights,
+    srgb_channel_weights,
+)
+from vrr.errors import VrrInputError
+
+
+def test_channel_weights_are_normalised_and_ordered_by_wavelength():
+    w = srgb_channel_weights()
+    assert w.shape == (3, CHANNEL_WAVELENGTHS_NM.size)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0)
+    assert w.min() >= 0  # negative lobes clipped
+    centroid = w @ CHANNEL_WAVELENGTHS_NM
+    assert centroid[0] > centroid[1] > centroid[2]  # R longest, B shortest
+    assert 590 < centroid[0] < 620 and 440 < centroid[2] < 465
+
+
+def test_luminance_weights_peak_near_555nm():
+    y = luminance_weights()
+    assert y.shape == (1, CHANNEL_WAVELENGTHS_NM.size)
+    assert y.sum() == pytest.approx(1.0)
+    assert CHANNEL_WAVELENGTHS_NM[np.argmax(y)] in (550.0, 560.0)
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 500.0], [300.0], [], [500.0, np.inf]])
+def test_bad_wavelengths(bad):
+    with pytest.raises(VrrInputError, match="wavelengths_nm"):
+        srgb_channel_weights(bad)
+    with pytest.raises(VrrInputError, match="wavelengths_nm"):
+        luminance_weights(bad)
+
+
+def test_srgb_round_trip_nd_and_linear_passthrough():
+    x = np.linspace(0, 1, 24, dtype=np.float32).reshape(2, 3, 4)
+    np.testing.assert_allclose(decode(encode(x, "srgb"), "srgb"), x, atol=1e-6)
+    assert encode(x, "srgb")[1, 1, 1] > x[1, 1, 1]  # the sRGB curve lifts mid-tones
+    np.testing.assert_array_equal(encode(x, "linear"), x)
+    assert decode(np.float32(0.5), "srgb") == pytest.approx(0.21404, abs=1e-5)
+    with pytest.raises(VrrInputError, match="encoding"):
+        encode(x, "gamma22")
