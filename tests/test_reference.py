@@ -210,6 +210,22 @@ def test_tilt_moves_the_image_towards_column_0_and_row_0_in_the_patient_view(j, 
     assert np.sum(sim * grid) / np.sum(sim) == pytest.approx(7.0, abs=0.05)
 
 
+def test_agrees_with_the_slicing_engine_where_geometric_blur_dominates():
+    # A measured eye (coma, trefoil, …) at a 6 mm pupil, 1 D of defocus and LCA: the geometric
+    # blur is ~25× the Airy disc, so the diffraction PSFs of the slicing engine and the rays of
+    # the reference must give the same image — orientation of the asymmetric PSF included.
+    pitch = math.pi / (180 * 60)  # 1′ pixels
+    rgb = L.texture("astronaut", shape=(64, 64))
+    scene = L.layered_scene([L.plane(rgb, depth_m=1.0)], pixel_pitch_rad=pitch)
+    kw = dict(pupil_mm=6.0, accommodation_d=0.0)
+    sim = simulate(scene.flatten(), EYE, crop_energy=1.0, **kw)
+    ref = render_reference(scene, EYE, n_pupil=1024, **kw)
+    rms = float(np.sqrt(np.mean((ref - sim) ** 2)))
+    assert rms < 0.006 and np.abs(ref - sim).max() < 0.035  # measured 0.0030, 0.017
+    mirrored = render_reference(scene, EYE.mirrored(), n_pupil=1024, **kw)
+    assert np.sqrt(np.mean((mirrored - sim) ** 2)) > 3 * rms  # measured 0.015: it would show
+
+
 def test_chromatic_defocus_brings_a_near_plane_into_focus_in_blue():
     # Blue light focuses nearer: at 450 nm the eye (data at 555 nm) has ΔD_lca = +0.8 D of myopic
     # defocus, which cancels the −1/z of a plane at z = 1/ΔD_lca when A = 0.
