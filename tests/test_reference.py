@@ -241,6 +241,11 @@ def test_chromatic_defocus_brings_a_near_plane_into_focus_in_blue():
     img = render_reference(scene, **kw)
     err = np.sqrt(np.mean((img - rgb) ** 2, axis=(0, 1)))
     assert err[2] < err[1] < err[0]
+    # More wavelengths per pupil point or more pupil points: the same spectral limit.
+    fine = render_reference(scene, pupil_mm=6.0, accommodation_d=0.0, n_pupil=2048)
+    strata = render_reference(scene, pupil_mm=6.0, accommodation_d=0.0, n_pupil=256,
+                              n_wavelengths=8)
+    assert np.sqrt(np.mean((strata - fine) ** 2)) < 0.003  # measured 0.0015 (0.0037 with 256×1)
 
 
 @pytest.mark.parametrize("interpolation", ["nearest", "bilinear"])
@@ -394,3 +399,16 @@ def test_bad_input_names_the_parameter_and_value():
     with pytest.raises(VrrInputError, match="layers\\[1\\]"):
         L.layered_scene([L.plane(np.ones((h, w)), depth_m=1.0),
                          L.plane(np.ones((h, w + 1)), depth_m=2.0)], pixel_pitch_rad=PITCH)
+
+
+def test_textures_are_linear_light_of_the_requested_size():
+    colour = L.texture("astronaut", shape=(30, 50))
+    grey = L.texture("astronaut", shape=(30, 50), channels=1)
+    board = L.texture("checkerboard", shape=(16, 16))
+    assert colour.shape == (30, 50, 3) and grey.shape == (30, 50, 1) and board.shape[2] == 3
+    for t in (colour, grey, board):
+        assert t.dtype == np.float32 and t.min() >= 0 and t.max() <= 1
+    # linear light: the luminance of the decoded colours, not of the encoded ones
+    np.testing.assert_allclose(grey[..., 0], colour @ np.float32([0.2126, 0.7152, 0.0722]),
+                               rtol=0, atol=1e-6)
+    assert np.mean(colour) < 0.3  # sRGB mid-tones decode dark (the encoded mean is ~0.4)

@@ -367,7 +367,7 @@ def texture(name: str, *, shape, channels: int = 3) -> np.ndarray:
         ``skimage.transform.resize``, order 1), whatever its own aspect ratio.
     channels : {3, 1}
         Colour (grey pictures are repeated into three channels) or one grey channel (colour
-        pictures are taken to their Rec. 709 luminance, ``skimage.color.rgb2gray``).
+        pictures are taken to their luminance in linear light, Rec. 709 / sRGB weights).
 
     Returns
     -------
@@ -375,7 +375,6 @@ def texture(name: str, *, shape, channels: int = 3) -> np.ndarray:
         Linear light in [0, 1], decoded from sRGB (colour-science).
     """
     from skimage import data
-    from skimage.color import rgb2gray
     from skimage.transform import resize
 
     if name not in TEXTURES:
@@ -389,11 +388,12 @@ def texture(name: str, *, shape, channels: int = 3) -> np.ndarray:
     img = np.clip(img, 0.0, 1.0)
     if img.ndim == 2:
         img = img[..., None]
+    img = color.decode(img, "srgb")
     if channels == 1 and img.shape[2] == 3:
-        img = rgb2gray(img)[..., None]
+        img = img @ np.float32([0.2126, 0.7152, 0.0722])[:, None]
     elif channels == 3 and img.shape[2] == 1:
         img = np.repeat(img, 3, axis=2)
-    return color.decode(img, "srgb")
+    return np.ascontiguousarray(img, dtype=np.float32)
 
 
 def plane(rgb, *, depth_m, alpha=1.0, name: str = "") -> Layer:

@@ -316,6 +316,10 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
                  f"(re the eye data's {eye.wavelength_nm:g} nm)")
     notes.append("tilt: " + ("kept" if keep_tilt else "dropped (it only shifts the image)"))
     notes.append(f"Stiles–Crawford: {'on (ray weights 10^(−ρr²))' if sce else 'off'}")
+    if k > 1 and (wl.size == 1 or not (lca or sce)):
+        k = 1  # every wavelength would trace the same rays
+        notes.append("wavelengths: one per pupil point (without LCA and Stiles–Crawford the "
+                     "wavelength changes nothing)")
 
     x, y, xi = pupil_samples(n_pupil, seed=seed)
     radius = p / 2.0
