@@ -29,9 +29,9 @@ Sampling
   stratified values ``u = (j + ξ)/k``, each mapped through every channel's cumulative spectral
   weight (``vrr.color.srgb_channel_weights`` on ``CHANNEL_WAVELENGTHS_NM``, the spectral grid
   of the fast engine) to a wavelength. With k = 1 (default) each ray samples pupil and
-  wavelength jointly, so rays per channel = ``n_pupil·n_wavelengths``, and that is the cost.
-  Without chromatic aberration and Stiles–Crawford, wavelength does not matter and channels share
-  their rays.
+  wavelength jointly (distributed ray tracing). Rays per channel: ``n_pupil·n_wavelengths``; the
+  time is proportional to it. Without chromatic aberration and Stiles–Crawford, wavelength does
+  not matter: k is taken as 1 and the channels share their rays.
 - Stiles–Crawford (``sce``): each ray is weighted by the intensity efficiency
   ``η = 10^(−ρ(λ)·r²)`` divided by its mean over the pupil at that wavelength (each wavelength's
   PSF then has unit energy, as :mod:`vrr.psf`'s do); the weighted mean is normalised by the sum
@@ -54,7 +54,20 @@ Convergence (``tests/test_reference.py``): against the exact single-layer limit,
 a textured plane (64², camera) blurred by a 12-pixel disc falls as n^(−0.78) with the nearest-pixel
 gather and n^(−1.05) with bilinear (16 → 1024 pupil points; independent random rays would give
 n^(−1/2)); at 1024 points it is 0.11 (nearest) and 0.03 (bilinear) of the σ/√n of independent rays
-(σ: the spread of the scene under the disc), 4e-4 and 1e-4 of the image range.
+(σ: the spread of the scene under the disc), 4e-4 and 1e-4 of the image range. Against the
+slicing engine (diffraction PSFs) on a plane seen by a measured eye at 6 mm and 1 D, with LCA:
+RMS difference 0.003 at 1024 points (a left/right mirrored eye: 0.015).
+
+Speed: a 512² scene of three layers, 256 pupil points, one core-pair shared with other work:
+1.0 s with fronto-parallel layers (each ray reads a layer by slicing an edge-padded copy), 2.3 s
+(no LCA) to 3.8 s (LCA: one ray per channel) when one of them is a tilted plane.
+
+Plain RGB-D scenes
+------------------
+A :class:`~vrr.scene.Scene` is rendered as one layer with a depth map. Across a depth
+discontinuity the fixed point has no solution (a hole: what lies behind is unknown) or two (a
+fold); the iteration stops after :data:`MAP_ITERATIONS` and the last iterate is shown, so near
+occlusion edges such a render is no ground truth — that is what layered scenes are for.
 
 What is not modelled: diffraction
 ---------------------------------
