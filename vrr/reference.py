@@ -96,12 +96,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .chromatic import lca_defocus_d
-from .color import CHANNEL_WAVELENGTHS_NM, luminance_weights, srgb_channel_weights
 from .errors import VrrInputError
 from .eye import Eye
 from .layers import Layer, LayeredScene
 from .scene import Scene
-from .simulate import EyeState, eye_state
+from .simulate import explain_eye, prepare_eye
 from .stiles_crawford import sce_rho
 from .zernike import wavefront
 
@@ -282,53 +281,18 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
     """
     _check_common(interpolation, progress, explain, seed)
     stack = _as_layered(layers, explain)
-    eye = Eye.aberration_free() if eye is None else eye
-    if not isinstance(eye, Eye):
-        raise VrrInputError(f"`eye` must be a vrr.eye.Eye or None; got {type(eye).__name__}")
-    try:
-        p = float(pupil_mm)
-    except (TypeError, ValueError):
-        p = float("nan")
-    if not (math.isfinite(p) and p > 0):
-        raise VrrInputError(f"`pupil_mm` must be a positive diameter in mm; got {pupil_mm!r}")
-    if not math.isinf(eye.pupil_mm) and p > eye.pupil_mm * (1 + 1e-12):
-        raise VrrInputError(f"`pupil_mm` must not exceed the measured pupil "
-                            f"({eye.pupil_mm:g} mm); got {p:g}")
     n_pupil = _count(n_pupil, "n_pupil")
     k = _count(n_wavelengths, "n_wavelengths")
-    notes = []
-    if correct:
-        eye = eye.corrected()
-        notes.append("correction: ideal sphero-cylinder (j = 3, 4, 5 removed at the measured "
-                     "pupil)")
-    a, bf, amp = eye_state(eye, pupil_mm=p, focus_m=focus_m, accommodation_d=accommodation_d,
-                           age_years=age_years, accommodation_max_d=accommodation_max_d)
     channels = stack.channels
-    if monochromatic_nm is not None:
-        try:
-            w = float(monochromatic_nm)
-        except (TypeError, ValueError):
-            w = float("nan")
-        if not (math.isfinite(w) and 380 <= w <= 780):
-            raise VrrInputError(
-                f"`monochromatic_nm` must be within 380–780 nm; got {monochromatic_nm!r}")
-        wl = np.array([w])
-        weights = np.ones((channels, 1))
-        notes.append(f"light: monochromatic {w:g} nm for every channel")
-    elif channels == 1:
-        wl = CHANNEL_WAVELENGTHS_NM
-        weights = luminance_weights(wl)
-        notes.append("light: monochrome scene taken as luminance; wavelengths drawn by V(λ) "
-                     "over 400–700 nm")
-    else:
-        wl = CHANNEL_WAVELENGTHS_NM
-        weights = srgb_channel_weights(wl)
-        notes.append("light: sRGB channels, wavelengths drawn by each channel's CIE 1931 weight "
-                     "over 400–700 nm (10 nm grid)")
-    notes.append(f"chromatic aberration: {'on' if lca else 'off'} "
-                 f"(re the eye data's {eye.wavelength_nm:g} nm)")
-    notes.append("tilt: " + ("kept" if keep_tilt else "dropped (it only shifts the image)"))
-    notes.append(f"Stiles–Crawford: {'on (ray weights 10^(−ρr²))' if sce else 'off'}")
+    eye, state, light = prepare_eye(
+        eye, pupil_mm=pupil_mm, channels=channels, focus_m=focus_m,
+        accommodation_d=accommodation_d, age_years=age_years,
+        accommodation_max_d=accommodation_max_d, monochromatic_nm=monochromatic_nm, lca=lca,
+        keep_tilt=keep_tilt, correct=correct, sce=sce)
+    p, a, wl, notes = state.pupil_mm, state.accommodation_d, light.wavelengths_nm, state.notes
+    weights = np.broadcast_to(light.weights, (channels, wl.size)) if light.shared else light.weights
+    if sce:
+        notes.append("Stiles–Crawford as ray weights 10^(−ρr²)")
     if k > 1 and (wl.size == 1 or not (lca or sce)):
         k = 1  # every wavelength would trace the same rays
         notes.append("wavelengths: one per pupil point (without LCA and Stiles–Crawford the "
@@ -359,17 +323,8 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
         weight = np.ones_like(lam)
     rays = _Rays(ux, uy, rep(dwx, k) / radius, rep(dwy, k) / radius, a + chroma, weight)
 
-    state = EyeState(p, a, bf, amp, focus_m, lca, wl, notes)
+    explain_eye(explain, eye, state)
     if explain is not None:
-        explain(f"eye: {eye.name or 'aberration-free'} ({eye.side}), pupil {p:g} mm, data at "
-                f"{eye.wavelength_nm:g} nm")
-        if bf is not None:
-            explain(f"focus: fixating {focus_m:g} m, best focus {bf:+.3f} D, amplitude "
-                    f"{amp:g} D → accommodation A = {a:.3f} D")
-        else:
-            explain(f"focus: accommodation A = {a:.3f} D (given)")
-        for line in notes:
-            explain(line)
         _explain_sampling(explain, stack, n_pupil, k, seed, interpolation, p,
                           eye.wavelength_nm)
     image = _accumulate(stack, rays, interpolation=interpolation, progress=progress)

@@ -86,6 +86,87 @@ def eye_state(eye: Eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_yea
     return min(max(bf + 1.0 / f, 0.0), amp), bf, amp
 
 
+@dataclass
+class Light:
+    """Which wavelengths make each channel: ``weights`` (channels × wavelengths, rows sum 1)."""
+
+    wavelengths_nm: np.ndarray
+    weights: np.ndarray
+    shared: bool  # one kernel serves every channel
+
+
+def prepare_eye(eye: Eye | None, *, pupil_mm, channels, focus_m=None, accommodation_d=None,
+                age_years=None, accommodation_max_d=None, monochromatic_nm=None, lca=True,
+                keep_tilt=False, correct=False, sce=False):
+    """What every renderer of an eye needs: the eye (corrected), its state and the light.
+
+    Checks the pupil (mm, ≤ the measured pupil), applies ``correct``, solves the accommodation
+    (:func:`eye_state`) and chooses the wavelengths: monochromatic at ``monochromatic_nm`` (nm,
+    380–780), luminance (V(λ)) for a one-channel scene, or the sRGB channel sensitivities over
+    400–700 nm in 10 nm steps. Returns ``(eye, EyeState, Light)``; the state's notes say why.
+    """
+    eye = Eye.aberration_free() if eye is None else eye
+    if not isinstance(eye, Eye):
+        raise VrrInputError(f"`eye` must be a vrr.eye.Eye or None; got {type(eye).__name__}")
+    try:
+        p = float(pupil_mm)
+    except (TypeError, ValueError):
+        p = float("nan")
+    if not (math.isfinite(p) and p > 0):
+        raise VrrInputError(f"`pupil_mm` must be a positive diameter in mm; got {pupil_mm!r}")
+    if not math.isinf(eye.pupil_mm) and p > eye.pupil_mm * (1 + 1e-12):
+        raise VrrInputError(f"`pupil_mm` must not exceed the measured pupil "
+                            f"({eye.pupil_mm:g} mm); got {p:g}")
+    notes = []
+    if correct:
+        eye = eye.corrected()
+        notes.append("correction: ideal sphero-cylinder (j = 3, 4, 5 removed at the measured "
+                     "pupil)")
+    a, bf, amp = eye_state(eye, pupil_mm=p, focus_m=focus_m, accommodation_d=accommodation_d,
+                           age_years=age_years, accommodation_max_d=accommodation_max_d)
+    if monochromatic_nm is not None:
+        try:
+            w = float(monochromatic_nm)
+        except (TypeError, ValueError):
+            w = float("nan")
+        if not (math.isfinite(w) and 380 <= w <= 780):
+            raise VrrInputError(
+                f"`monochromatic_nm` must be within 380–780 nm; got {monochromatic_nm!r}")
+        light = Light(np.array([w]), np.ones((1, 1)), True)
+        notes.append(f"light: monochromatic {w:g} nm for every channel")
+    elif channels == 1:
+        light = Light(CHANNEL_WAVELENGTHS_NM, luminance_weights(CHANNEL_WAVELENGTHS_NM), True)
+        notes.append("light: monochrome scene taken as luminance, V(λ) over 400–700 nm")
+    else:
+        light = Light(CHANNEL_WAVELENGTHS_NM, srgb_channel_weights(CHANNEL_WAVELENGTHS_NM),
+                      False)
+        notes.append("light: sRGB channels, each weighting 400–700 nm (10 nm steps) by the "
+                     "CIE 1931 functions in linear sRGB")
+    notes.append(f"chromatic aberration: {'on' if lca else 'off (--no-lca)'} "
+                 f"(re the eye data's {eye.wavelength_nm:g} nm)")
+    notes.append("tilt: " + ("kept (--keep-tilt)" if keep_tilt
+                             else "dropped (it only shifts the image)"))
+    notes.append(f"Stiles–Crawford: {'on' if sce else 'off'}")
+    state = EyeState(p, a, bf, amp, focus_m, lca, light.wavelengths_nm, notes)
+    return eye, state, light
+
+
+def explain_eye(explain, eye: Eye, state: EyeState) -> None:
+    """Give ``explain`` the eye, its focus and the notes (the first lines of ``--explain``)."""
+    if explain is None:
+        return
+    explain(f"eye: {eye.name or 'aberration-free'} ({eye.side}), pupil {state.pupil_mm:g} mm, "
+            f"data at {eye.wavelength_nm:g} nm")
+    if state.best_focus_d is not None:
+        explain(f"focus: fixating {state.focus_m:g} m, best focus {state.best_focus_d:+.3f} D, "
+                f"amplitude {state.amplitude_d:g} D → accommodation A = "
+                f"{state.accommodation_d:.3f} D")
+    else:
+        explain(f"focus: accommodation A = {state.accommodation_d:.3f} D (given)")
+    for line in state.notes:
+        explain(line)
+
+
 def defocus_map(depth_m, accommodation_d) -> np.ndarray:
     """ΔD = A − 1/z per pixel, D (float64); depth in metres, ``+inf`` allowed (1/z = 0)."""
     z = np.asarray(depth_m, dtype=np.float64)
@@ -197,59 +278,17 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
     """
     if not isinstance(scene, Scene):
         raise VrrInputError("`scene` must be a vrr.scene.Scene (see vrr.scene.load_scene)")
-    eye = Eye.aberration_free() if eye is None else eye
-    p = float(pupil_mm)
-    if not (math.isfinite(p) and p > 0):
-        raise VrrInputError(f"`pupil_mm` must be a positive diameter in mm; got {pupil_mm}")
-    if not math.isinf(eye.pupil_mm) and p > eye.pupil_mm * (1 + 1e-12):
-        raise VrrInputError(f"`pupil_mm` must not exceed the measured pupil "
-                            f"({eye.pupil_mm:g} mm); got {p:g}")
-    notes = []
-    if correct:
-        eye = eye.corrected()
-        notes.append("correction: ideal sphero-cylinder (j = 3, 4, 5 removed at the measured "
-                     "pupil)")
-    a, bf, amp = eye_state(eye, pupil_mm=p, focus_m=focus_m, accommodation_d=accommodation_d,
-                           age_years=age_years, accommodation_max_d=accommodation_max_d)
     channels = scene.rgb.shape[2]
-    if monochromatic_nm is not None:
-        w = float(monochromatic_nm)
-        if not (math.isfinite(w) and 380 <= w <= 780):
-            raise VrrInputError(
-                f"`monochromatic_nm` must be within 380–780 nm; got {monochromatic_nm}")
-        wl = np.array([w])
-        weights = np.ones((1, 1))
-        shared = True
-        notes.append(f"light: monochromatic {w:g} nm, one PSF per slice for every channel")
-    elif channels == 1:
-        wl = CHANNEL_WAVELENGTHS_NM
-        weights = luminance_weights(wl)
-        shared = True
-        notes.append("light: monochrome scene taken as luminance; PSFs weighted by V(λ) over "
-                     "400–700 nm, one PSF per slice")
-    else:
-        wl = CHANNEL_WAVELENGTHS_NM
-        weights = srgb_channel_weights(wl)
-        shared = False
-        notes.append("light: sRGB channels, PSFs weighted over 400–700 nm in 10 nm steps by the "
-                     "CIE 1931 functions in linear sRGB")
-    notes.append(f"chromatic aberration: {'on' if lca else 'off (--no-lca)'} "
-                 f"(re the eye data's {eye.wavelength_nm:g} nm)")
-    notes.append("tilt: " + ("kept (--keep-tilt)" if keep_tilt
-                             else "dropped (it only shifts the image)"))
-    notes.append(f"Stiles–Crawford: {'on' if sce else 'off'}")
-    state = EyeState(p, a, bf, amp, focus_m, lca, wl, notes)
+    eye, state, light = prepare_eye(
+        eye, pupil_mm=pupil_mm, channels=channels, focus_m=focus_m,
+        accommodation_d=accommodation_d, age_years=age_years,
+        accommodation_max_d=accommodation_max_d, monochromatic_nm=monochromatic_nm, lca=lca,
+        keep_tilt=keep_tilt, correct=correct, sce=sce)
+    p, a, wl, weights, shared = (state.pupil_mm, state.accommodation_d, light.wavelengths_nm,
+                                 light.weights, light.shared)
     pitch_arcmin = scene.pixel_pitch_rad / ARCMIN
+    explain_eye(explain, eye, state)
     if explain is not None:
-        explain(f"eye: {eye.name or 'aberration-free'} ({eye.side}), pupil {p:g} mm, data at "
-                f"{eye.wavelength_nm:g} nm")
-        if bf is not None:
-            explain(f"focus: fixating {focus_m:g} m, best focus {bf:+.3f} D, amplitude "
-                    f"{amp:g} D → accommodation A = {a:.3f} D")
-        else:
-            explain(f"focus: accommodation A = {a:.3f} D (given)")
-        for line in notes:
-            explain(line)
         explain(f"scene: {scene.rgb.shape[1]}×{scene.rgb.shape[0]} px, {channels} channel(s), "
                 f"pixel {pitch_arcmin:.3f}′")
     bank = _KernelBank(eye, pupil_mm=p, pixel_arcmin=pitch_arcmin, weights=weights,
