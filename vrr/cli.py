@@ -310,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_eye)
 
     _add_simulate(sub)
+    from .cli_fit import add_fit_command
+    add_fit_command(sub, number=_number, count=_count)
     return parser
 
 
