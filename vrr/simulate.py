@@ -223,12 +223,67 @@ class _KernelBank:
         return k[0 if channel is None else channel]
 
 
+#: How far, in kernel radii, a rendered pixel can depend on the scene: its own blur, the blur of
+#: the layers that show through a blurred occluder, and the reconstruction behind it.
+TILE_REACH_RADII = 3
+
+
+def render_tiled(rgb, defocus_d, kernel_for, *, tile_px, step_d=0.125, shared_kernel=False,
+                 crop_energy=0.999, progress=None, explain=None, **kwargs):
+    """:func:`vrr.composite.render_slices` over tiles with an overlap that covers its reach.
+
+    Each tile of ``tile_px``² pixels is rendered with a margin of ``TILE_REACH_RADII`` times the
+    largest cropped kernel radius of the whole scene's slices (the same kernels everywhere), and
+    its centre kept; only the frame's own borders are edge-replicated. The result equals the
+    untiled render wherever no hidden part is reconstructed from further away than the margin
+    (tests/test_tiles.py forces small tiles on a small image). Memory then scales with the tile.
+
+    Parameters
+    ----------
+    rgb, defocus_d, kernel_for, step_d, shared_kernel, crop_energy, kwargs
+        As for :func:`vrr.composite.render_slices`.
+    tile_px : int
+        Tile side, pixels (≥ 1).
+    """
+    from .blur import crop_kernel
+    from .slicing import plan_slices
+
+    if int(tile_px) != tile_px or tile_px < 1:
+        raise VrrInputError(f"`tile_px` must be a whole number of pixels ≥ 1; got {tile_px}")
+    tile_px = int(tile_px)
+    rgb = np.asarray(rgb, dtype=np.float32)
+    h, w = defocus_d.shape
+    plan = plan_slices(defocus_d, step_d=step_d)
+    radius = 0
+    for sl in plan.slices:
+        for c in ([None] if shared_kernel else range(rgb.shape[2])):
+            k = crop_kernel(kernel_for(sl.defocus_d, c), energy=crop_energy)
+            radius = max(radius, k.shape[0] // 2)
+    margin = TILE_REACH_RADII * radius + 1
+    tiles = [(r0, c0) for r0 in range(0, h, tile_px) for c0 in range(0, w, tile_px)]
+    if explain is not None:
+        explain(f"tiles: {len(tiles)} of {tile_px}² px with a margin of {margin} px "
+                f"({TILE_REACH_RADII} × the largest kernel radius, {radius} px)")
+    out = np.empty_like(rgb)
+    for i, (r0, c0) in enumerate(tiles):
+        r1, c1 = min(r0 + tile_px, h), min(c0 + tile_px, w)
+        R0, R1 = max(0, r0 - margin), min(h, r1 + margin)
+        C0, C1 = max(0, c0 - margin), min(w, c1 + margin)
+        part = render_slices(rgb[R0:R1, C0:C1], defocus_d[R0:R1, C0:C1], kernel_for,
+                             step_d=step_d, shared_kernel=shared_kernel,
+                             crop_energy=crop_energy, **kwargs)
+        out[r0:r1, c0:c1] = part[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+        if progress is not None:
+            progress(i + 1, len(tiles))
+    return out
+
+
 def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
              accommodation_d=None, age_years=None, accommodation_max_d=None, step_d=0.125,
              monochromatic_nm=None, lca=True, keep_tilt=False, correct=False, sce=False,
              crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
              explain: Callable | None = None, progress: Callable | None = None,
-             return_state=False):
+             tile_px=None, return_state=False):
     """The scene as ``eye`` sees it, in linear light.
 
     Parameters
@@ -268,6 +323,8 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
         Budget for one slice's or one PSF's FFT buffers, bytes.
     explain, progress : callable, optional
         ``explain(line)`` receives the plan; ``progress(done, total)`` after each slice.
+    tile_px : int, optional
+        Render in tiles of this many pixels a side (bounded memory; :func:`render_tiled`).
     return_state : bool
         Also return the :class:`EyeState`.
 
@@ -295,10 +352,14 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
                        wavelengths_nm=wl, lca=lca, keep_tilt=keep_tilt, sce=sce,
                        max_memory_bytes=max_memory_bytes, workers=workers)
     dmap = defocus_map(scene.depth_m, a)
-    image = render_slices(scene.rgb, dmap, bank, step_d=step_d, depth_order="descending",
-                          occlusion_gap_d=occlusion_gap_d, shared_kernel=shared,
-                          crop_energy=crop_energy, workers=workers,
-                          max_memory_bytes=max_memory_bytes, progress=progress, explain=explain)
+    kw = dict(step_d=step_d, depth_order="descending", occlusion_gap_d=occlusion_gap_d,
+              shared_kernel=shared, crop_energy=crop_energy, workers=workers,
+              max_memory_bytes=max_memory_bytes)
+    if tile_px is None:
+        image = render_slices(scene.rgb, dmap, bank, progress=progress, explain=explain, **kw)
+    else:
+        image = render_tiled(scene.rgb, dmap, bank, tile_px=tile_px, progress=progress,
+                             explain=explain, **kw)
     if not np.all(np.isfinite(image)):
         raise RuntimeError("simulation produced non-finite values")
     state.kernel_sizes = dict(bank.sizes)
