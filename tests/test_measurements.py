@@ -181,6 +181,15 @@ def test_slope_units_are_converted_and_other_columns_ignored(tmp_path):
     assert m.spacing_mm == pytest.approx(np.hypot(0.5, 0.5))  # nearest-neighbour estimate
 
 
+def test_spreadsheet_quotes_and_tabs(tmp_path):
+    quoted = _file(tmp_path, "q.csv", SLOPES.replace("x_mm,y_mm,dwdx_mrad,dwdy_mrad",
+                                                     '"x_mm","y_mm","dwdx_mrad","dwdy_mrad"'))
+    tabs = _file(tmp_path, "t.tsv", SLOPES.replace(",", "\t"))
+    for path in (quoted, tabs):
+        np.testing.assert_array_equal(read_measurement(path).values,
+                                      read_slopes(_file(tmp_path, "s.csv", SLOPES)).values)
+
+
 def test_spot_displacements_are_slope_times_focal_length(tmp_path):
     path = _file(tmp_path, "spots.csv", "# pupil_diameter_mm: 6\n# wavelength_nm: 550\n"
                                         "# lenslet_focal_mm: 5\nx_mm,y_mm,dx_um,dy_um\n"

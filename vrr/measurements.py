@@ -270,7 +270,10 @@ def _data_lines(lines):
 
 
 def _split(line):
-    return [t.strip() for t in line.split(",")] if "," in line else line.split()
+    """Fields of a line: comma-separated (blanks around them ignored) or blank-separated; the
+    double quotes a spreadsheet puts around names are dropped."""
+    tokens = [t.strip() for t in line.split(",")] if "," in line else line.split()
+    return [t[1:-1].strip() if len(t) >= 2 and t[0] == t[-1] == '"' else t for t in tokens]
 
 
 def _is_number(token):
