@@ -91,6 +91,28 @@ def straightforward(rgb, dmap, bank, step_d, workers):
     return out, len(k_all)
 
 
+def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
+    """Time of the transforms the active slices cannot avoid: per slice and channel, one forward
+    and one inverse real FFT over the slice's bounding box plus its cropped kernel's support."""
+    from vrr.blur import crop_kernel
+
+    plan = plan_slices(dmap, step_d=step_d)
+    nc = rgb.shape[2]
+    total = 0.0
+    for sl in plan.slices:
+        r0, r1, c0, c1 = sl.box
+        r = max(crop_kernel(k, energy=crop_energy).shape[0] // 2
+                for k in bank.kernels(sl.defocus_d))
+        shape = (sfft.next_fast_len(r1 - r0 + 4 * r, real=True),
+                 sfft.next_fast_len(c1 - c0 + 4 * r, real=True))
+        planes = np.zeros((nc,) + shape, np.float32)
+        t0 = time.perf_counter()
+        spec = sfft.rfft2(planes, workers=workers)
+        sfft.irfft2(spec, shape, workers=workers)
+        total += time.perf_counter() - t0
+    return total
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", type=int, default=1000, help="image side, pixels (default 1000)")
@@ -137,8 +159,18 @@ def main(argv=None):
         naive, n_slices = straightforward(scene.rgb, dmap, bank, 0.125, -1)
         times_s.append(time.perf_counter() - t0)
     tv, ts = min(times_v), min(times_s)
+    floor = min(fft_floor(scene.rgb, dmap, bank, 0.125, -1) for _ in range(args.repeats))
+    import tracemalloc
+
+    tracemalloc.start()
+    render_slices(scene.rgb, dmap, bank, step_d=0.125, workers=-1)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
     print(f"render: vrr {tv:.2f} s, straightforward {ts:.2f} s ({n_slices} slices × 3 channels "
-          f"full-frame) → vrr is {ts / tv:.1f}× faster")
+          f"full-frame) → vrr is {ts / tv:.1f}× faster; FFT floor {floor:.2f} s "
+          f"(vrr at {tv / floor:.1f}× the floor)")
+    print(f"peak memory of the render: {peak / 2**20:.0f} MiB = {peak / scene.rgb.nbytes:.1f}× "
+          "the scene's float32 size")
     print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s, straightforward "
           f"{ts + t_bank:.1f} s → {(ts + t_bank) / (tv + t_bank):.1f}×")
     white = np.ones_like(rgb)
