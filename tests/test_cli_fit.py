@@ -109,10 +109,10 @@ def test_out_round_trip_into_vrr_eye(tmp_path, capsys, suffix):
     assert rec.pupil_mm == 6.0 and rec.wavelength_nm == 550.0 and rec.side == "OD"
     assert "vrr fit" in rec.meta["provenance"]
     assert "make_exports.py" in rec.meta["measurement_provenance"]
-    code, out, err = run(capsys, "eye", eye, "--pupil-mm", "5", "--json")
+    code, out, err = run(capsys, "eye", eye, "--pupil-mm", "3", "--json")
     assert code == 0, err
     summary = json.loads(out)
-    assert summary["measured_pupil_mm"] == 6.0 and summary["pupil_mm"] == 5.0
+    assert summary["measured_pupil_mm"] == 6.0 and summary["pupil_mm"] == 3.0
 
 
 def test_out_is_never_overwritten_without_force_nor_the_input_ever(tmp_path, capsys):
