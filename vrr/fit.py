@@ -9,13 +9,14 @@ included (it is data).
 **Loss and solver.** Least squares, or with ``robust=True`` a robust M-estimate: the Huber loss
 (threshold 1.345·s), then, from the Huber solution, Tukey's biweight (threshold 4.685·s: residuals
 beyond it lose all pull), each with the scale s = 1.4826·median |residual| re-estimated after
-every fit until it settles. Huber alone is convex but bounded-influence only: a cluster of bad
-lenslets at the pupil edge (high leverage) still bent its fits by ~100 σ in tests, the biweight
-stage removes that. Every loss is minimised by nlopt's L-BFGS (``LD_LBFGS``) with analytic
-gradients. The problem is posed in the orthonormal
-basis of the column-normalised design matrix (its QR factor), where the least-squares Hessian is
-the identity, so the optimiser reaches the linear least-squares solution to rounding (≤ 1e-9 µm
-on noise-free data) at any conditioning the order check below admits.
+every fit until it settles. Huber alone has bounded influence but no rejection: 8 bad lenslets
+at the pupil edge (high leverage, random 1–5 mrad errors) left its fits 10 σ off in tests, the
+biweight stage brought them within 3 σ. A cluster of neighbours all displaced the same way looks
+like a local aberration, and no robust loss removes it. Every loss is minimised by nlopt's L-BFGS
+(``LD_LBFGS``) with analytic gradients. The problem is posed in the orthonormal basis of the
+column-normalised design matrix (its QR factor), where the least-squares Hessian is the identity,
+so the optimiser reaches the linear least-squares solution to rounding (≤ 1e-9 µm on noise-free
+data; its gradient is checked) at any conditioning the order check below admits.
 
 **Pupil centre** (``fit_centre=True``). Zernike polynomials through order K, shifted by (dx, dy),
 span the same polynomials, so the data misfit is exactly the same for every centre (only the
@@ -42,15 +43,18 @@ modes through K, with columns scaled to unit norm, is at most ``COND_MAX`` = 1e3
 that order); ``strict=True`` refuses instead (:class:`~vrr.errors.VrrInputError` naming it).
 Dropping modes can only lower the condition number (interlacing), so the supported orders are
 all those up to the highest one. Why 1e3: a well-sampled pupil gives 1–5 through order 6 (a 6 mm
-pupil, 0.4 mm lenslets: 1.5; a 60-sample map: 1.1); sampling too sparse for an order shows up as
-exact rank deficiency (10¹⁵–10¹⁶: a minimum-norm or ridge solution would then be wrong in the
-low orders) or as a near-singular design of 10²–10³ just before it; past 1e3 the worst-resolved
-combination of modes amplifies the data noise a thousandfold, which no aberrometer's data
-survive. A lowered fit never returns low-order coefficients from an unsupported model.
+pupil, 0.4 mm lenslets: 1.5; a map 60 samples across: 1.04); sampling too sparse for an order
+shows up as exact rank deficiency (10¹⁵–10¹⁶: a minimum-norm or ridge solution would then be
+wrong in the low orders) or, just before it, as a near-singular design of some tens to a few
+hundred; past 1e3 the worst-resolved combination of modes amplifies the data noise a
+thousandfold, which no aberrometer's data survive. A lowered fit never returns low-order
+coefficients from an unsupported model.
 
 References
 ----------
 - Huber, P. J. (1964). Robust estimation of a location parameter. Ann. Math. Stat. 35, 73–101.
+- Beaton, A. E. & Tukey, J. W. (1974). The fitting of power series, meaning polynomials,
+  illustrated on band-spectroscopic data. Technometrics 16, 147–185 (the biweight).
 - Dai, G.-m. (2008). Wavefront Optics for Vision Correction, ch. 3 (modal reconstruction from
   Shack–Hartmann slopes). SPIE Press.
 """
