@@ -54,28 +54,28 @@ def build(force=False):
     cases = []
 
     c = _with_best_focus(base[0].coefficients_um, -3.0)
-    cases.append(("case_myope_-3D.csv", c, None,
+    cases.append(("case_myope_-3D.csv", 0, c, None,
                   "uncorrected myope: defocus set so the best focus at 6 mm is -3.00 D"))
 
     c = _set_cylinder(base[1].coefficients_um, -2.0, 180.0, -1.0)
-    cases.append(("case_astigmat.csv", c, None,
+    cases.append(("case_astigmat.csv", 1, c, None,
                   "astigmat: second order set to plano -2.00 DC x 180 (M = -1.00 D)"))
 
     c = np.array(base[2].coefficients_um)
     c[7] = -2.0  # vertical coma (n = 3, m = -1): inferior steepening of a keratoconic cornea
     c[6] = -0.4  # some vertical trefoil, as keratoconic eyes have
     c = _with_best_focus(c, 0.0)
-    cases.append(("case_keratoconus_like.csv", c, None,
+    cases.append(("case_keratoconus_like.csv", 2, c, None,
                   "keratoconus-like: vertical coma c(3,-1) = -2.0 um and trefoil c(3,-3) = -0.4 um "
                   "at 6 mm (moderate keratoconus: 1-3 um of coma), refocused to best focus 0 D"))
 
     c = _with_best_focus(base[3].coefficients_um, 0.0)
-    cases.append(("case_presbyope_60y.csv", c, 60.0,
+    cases.append(("case_presbyope_60y.csv", 3, c, 60.0,
                   "presbyope of 60 years (amplitude 18.5 - 0.3*60 = 0.5 D, Hofstetter), "
                   "emmetropic: best focus set to 0 D"))
 
-    for name, coeffs, age, what in cases:
-        src = base[0].source
+    for name, k, coeffs, age, what in cases:
+        src = base[k].source
         rec = CoefficientRecord(
             coefficients_um=coeffs, pupil_mm=PUPIL, wavelength_nm=550.0, side="OD",
             age_years=age, source="",
