@@ -245,3 +245,15 @@ def test_cli_simulate_user_errors(tmp_path, capsys):
                        "--out", str(tmp_path / "o.png"))
     assert code == 2 and "age" in err
     assert not (tmp_path / "o.png").exists()
+
+
+def test_cli_tiles_when_the_memory_budget_needs_it(tmp_path, capsys):
+    base = ["simulate", "--scene", "demo:motorcycle", "--pupil-mm", "3", "--focus-m", "3",
+            "--quiet", "--monochromatic-nm", "555"]
+    whole, tiled = tmp_path / "whole.exr", tmp_path / "tiled.exr"
+    assert run(capsys, *base, "--out", str(whole))[0] == 0
+    code, _, err = run(capsys, *base, "--max-memory-gb", "0.05", "--explain", "--out", str(tiled))
+    assert code == 0 and "tiles:" in err
+    np.testing.assert_allclose(read_image(tiled)[0], read_image(whole)[0], atol=1e-5)
+    code, _, err = run(capsys, *base, "--max-memory-gb", "0.001", "--out", str(tmp_path / "x.exr"))
+    assert code == 2 and "--max-memory-gb" in err and "MiB" in err

@@ -43,24 +43,22 @@ def _number(kind, *, allow_inf=False):
     return parse
 
 
-def _count(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be ≥ 1, got {text!r}")
-    return v
+def _integer(minimum, note=""):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"must be ≥ {minimum}{note}, got {text!r}")
+        return v
+
+    parse.__name__ = "whole number"
+    return parse
 
 
-def _index(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be ≥ 0 (0-based), got {text!r}")
-    return v
+_count = _integer(1)
+_index = _integer(0, " (0-based)")
 
 
 def _add_eye_options(p, *, positional=False):
@@ -146,6 +144,10 @@ def _cmd_eye(args):
     return 0
 
 
+def _size(nbytes) -> str:
+    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
+
+
 def _available_memory_bytes() -> int:
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
@@ -194,19 +196,26 @@ def _cmd_simulate(args):
     _check_pupil(eye, args.pupil_mm, args.eye)
     budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
               else _available_memory_bytes() // 2)
-    frame = scene.rgb.nbytes * 6 + scene.depth_m.size * 16  # sums, coverage, defocus, output
-    if frame > budget:
-        raise VrrInputError(
-            f"--max-memory-gb: this {scene.rgb.shape[1]}×{scene.rgb.shape[0]} scene needs about "
-            f"{frame / 2**30:.1f} GiB for its frame buffers, over the budget of "
-            f"{budget / 2**30:.1f} GiB; raise --max-memory-gb or use a smaller image")
+    # Measured peak of an untiled render: about 20× the float32 frame (README, "Memory").
+    per_px = 20 * scene.rgb.itemsize * scene.rgb.shape[2]
+    resident = scene.rgb.nbytes * 2 + scene.depth_m.size * 12  # scene, output, defocus map
+    tile = args.tile_px
+    if tile is None and scene.depth_m.size * per_px + resident > budget:
+        room = budget - resident
+        if room <= 0:
+            raise VrrInputError(
+                f"--max-memory-gb: this {scene.rgb.shape[1]}×{scene.rgb.shape[0]} scene needs "
+                f"{_size(resident)} just to hold it and its result, over the budget of "
+                f"{_size(budget)}; raise --max-memory-gb or use a smaller image")
+        tile = max(64, int(math.sqrt(room / per_px) / 2))  # the tile with its margins fits
+    frame = resident
     explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
     image = simulate(scene, eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
                      accommodation_d=args.accommodation_d, age_years=args.age,
                      accommodation_max_d=args.accommodation_max_d, step_d=args.step_d,
                      monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
                      keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
-                     max_memory_bytes=budget - frame, explain=explain,
+                     max_memory_bytes=budget - frame, explain=explain, tile_px=tile,
                      progress=None if args.quiet else _Progress("vrr simulate"))
     write_image(out, image, force=args.force, inputs=inputs)
     if args.explain:
@@ -260,6 +269,9 @@ def _add_simulate(sub):
                    help="slice spacing, diopters (default 0.125)")
     g.add_argument("--max-memory-gb", type=_number("positive"), metavar="G",
                    help="memory budget, GiB (default: half the available memory)")
+    g.add_argument("--tile-px", type=_count, metavar="T",
+                   help="render in tiles of T×T pixels (default: only when the memory budget "
+                        "needs it)")
     g.add_argument("--explain", action="store_true",
                    help="print the plan: eye state, slices used and skipped, PSF sizes")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
