@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 
@@ -351,6 +352,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("vrr: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`vrr fit … | head`): not an error of ours
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (silence the flush at exit)
+        return 0
     except Exception as exc:  # an internal failure, not the user's
         if debug:
             raise
