@@ -319,13 +319,14 @@ def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P
     idx = np.arange(size) - size // 2
     # The origin sample goes to index 0 (ifftshift convention), negative offsets wrap.
     if not integrate:
-        # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly).
-        k = -(-mp // P)
-        big = np.zeros((k * P, k * P), dtype=ctype)
-        big[rows, cols] = values
-        big = np.roll(big, (-h, -h), axis=(0, 1))
-        U = sfft.fft2(big.reshape(k, P, k, P).sum(axis=(0, 2)), workers=workers)
-        period = U.real**2 + U.imag**2
+        # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly)
+        # by summing the samples that share an index mod L (bincount: no wide buffer, no roll).
+        flat = ((rows - h) % P) * P + (cols - h) % P
+        folded = np.bincount(flat, weights=values.real, minlength=P * P).astype(ctype)
+        folded += 1j * np.bincount(flat, weights=values.imag, minlength=P * P)
+        U = sfft.fft2(folded.reshape(P, P), workers=workers, overwrite_x=True)
+        period = U.real**2
+        period += U.imag**2
         window = period[np.ix_(idx % P, idx % P)]
     else:
         # Pruned 2-D FFT: only the mp pupil rows are transformed along x.
@@ -335,7 +336,8 @@ def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P
         full[(np.arange(mp) - h) % P] = sfft.fft(part, axis=1, workers=workers)
         U = sfft.fft(full, axis=0, workers=workers, overwrite_x=True)
         del full, part
-        intensity = U.real**2 + U.imag**2
+        intensity = U.real**2
+        intensity += U.imag**2
         del U
         # P ≥ 2·mp − 1 holds the whole OTF unaliased; the pixel box multiplies it by sinc(f/L).
         # Sampling the box-averaged intensity at pixel centres (every q-th fine sample) folds the
