@@ -1,0 +1,82 @@
+"""What the rendering methods share: input checks, the visible scene, the edge-replicated frame."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import VrrInputError
+from ..layers import LayeredScene
+from ..optics import Optics
+from ..scene import Scene
+
+
+def visible_scene(scene) -> Scene:
+    """The RGB-D :class:`~vrr.scene.Scene` a fast method renders (a layered scene, flattened)."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, LayeredScene):
+        return scene.flatten()
+    raise VrrInputError(f"`scene` must be a vrr.scene.Scene or a vrr.layers.LayeredScene; got "
+                        f"{type(scene).__name__}")
+
+
+def check_optics(optics) -> Optics:
+    if not isinstance(optics, Optics):
+        raise VrrInputError(f"`optics` must be a vrr.optics.Optics (ThinLens or EyeOptics); got "
+                            f"{type(optics).__name__}")
+    return optics
+
+
+def check_callables(**fns) -> None:
+    for name, fn in fns.items():
+        if fn is not None and not callable(fn):
+            raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
+
+
+def step_option(step_d, optics: Optics, pitch: float) -> float:
+    """The defocus bin width, D: ``step_d`` checked, or the optics' default at this pitch."""
+    if step_d is None:
+        return optics.default_step_d(pitch)
+    try:
+        s = float(step_d)
+    except (TypeError, ValueError):
+        s = float("nan")
+    if not (math.isfinite(s) and s > 0):
+        raise VrrInputError(f"`step_d` must be a positive number of diopters or None; got "
+                            f"{step_d!r}")
+    return s
+
+
+def fraction_option(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not 0 < v <= 1:
+        raise VrrInputError(f"`{name}` must be a fraction in (0, 1]; got {value!r}")
+    return v
+
+
+def count_option(value, name: str) -> int:
+    ok = isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1
+    if not ok:
+        raise VrrInputError(f"`{name}` must be a whole number ≥ 1; got {value!r}")
+    return int(value)
+
+
+def clip_to_input(image: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """Clip (C, H, W) ``image`` to each channel's range in ``colour`` (C, H, W): FFT round-off.
+
+    Every normalised method returns convex combinations of input colours, so the clip removes
+    only round-off (and overshoot where a tiny weight divides it).
+    """
+    low = colour.min(axis=(1, 2), keepdims=True)
+    high = colour.max(axis=(1, 2), keepdims=True)
+    return np.clip(image, low, high, out=image)
+
+
+def to_image(planes: np.ndarray) -> np.ndarray:
+    """(C, H, W) planes → the (H, W, C) float32 image every method returns."""
+    return np.ascontiguousarray(np.moveaxis(planes, 0, -1), dtype=np.float32)
