@@ -42,10 +42,11 @@ Borders: the frame is extended by its edge pixels, ``PAD_SIGMAS`` σ of the larg
 (or the exact reach of the passes, n px, when smaller); beyond that the passes repeat their own
 edge value, an error below 10⁻⁷ of the image range at 6 σ.
 
-Speed (numpy/scipy, 2 cores): each pass costs two 3-tap correlations of the C + 1 planes
-(``scipy.ndimage.correlate1d``); blur grows as √n, so a 40-px circle (200 passes) is much slower
-than one FFT per bin — Rokita's method is fast on 3×3 hardware, not on an FFT machine
-(``benchmarks/methods.py``).
+Speed (numpy/scipy, 2 shared cores; ``benchmarks/methods.py``'s 512² scene): each pass costs two
+3-tap correlations of the C + 1 planes (``scipy.ndimage.correlate1d``), and the number of passes
+grows as the square of the blur: 0.27 s for circles up to 17 px (37 passes), 1.8 s up to 44 px
+(237 passes), where Potmesil's FFT per bin takes 0.07–0.09 s. Rokita's method is fast on 3×3
+hardware, not on an FFT machine.
 
 References
 ----------

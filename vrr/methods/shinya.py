@@ -35,8 +35,10 @@ thing for the sample set used). The image is extended beyond the frame by replic
 pixels (colour and depth), as in the other methods.
 
 Cost: M passes over the (edge-padded) frame, each a few array operations and one
-``numpy.minimum.at``; per channel group when an eye's chromatic defocus separates the channels.
-Measured on a 512² three-layer scene: ``benchmarks/README.md``.
+``numpy.minimum.at``, per channel group when an eye's chromatic defocus separates the channels.
+Plain numpy is fast enough, no JIT needed: on ``benchmarks/methods.py``'s 512² scene (2 shared
+cores) 48 slots take 0.43 s with a thin lens, whatever the blur size (0.43 s with circles up to
+44 px as with 17 px), and 0.85 s for an eye with chromatic aberration (three channel groups).
 
 References
 ----------
