@@ -9,7 +9,7 @@ from scipy.signal import fftconvolve
 from vrr import layers as L
 from vrr.errors import VrrInputError
 from vrr.eye import Eye
-from vrr.methods import METHODS, potmesil, render, rokita, shinya, slices
+from vrr.methods import METHODS, method_options, potmesil, render, rokita, shinya, slices
 from vrr.methods.rokita import disc_distance, passes_for, rokita_kernel
 from vrr.optics import IDFS, EyeOptics, ThinLens, disc_kernel, gaussian_kernel
 from vrr.reference import render_reference, thin_lens
@@ -89,8 +89,12 @@ def test_disc_kernel_is_the_exact_area_over_each_pixel():
     raster = inside.reshape(9, 256, 9, 256).sum(axis=(1, 3)) / 256**2
     np.testing.assert_allclose(k, raster, rtol=0, atol=2e-3)
     np.testing.assert_array_equal(disc_kernel(0.0), [[1.0]])
-    g = gaussian_kernel(0.0)
-    np.testing.assert_array_equal(g, [[1.0]])
+    np.testing.assert_array_equal(gaussian_kernel(0.0), [[1.0]])
+    for bad in (np.nan, np.inf, -1.0):
+        with pytest.raises(VrrInputError, match="diameter_px"):
+            disc_kernel(bad)
+        with pytest.raises(VrrInputError, match="sigma_px"):
+            gaussian_kernel(bad)
 
 
 def test_bad_optics_and_methods_name_the_parameter_and_list_the_choices():
@@ -110,6 +114,9 @@ def test_bad_optics_and_methods_name_the_parameter_and_list_the_choices():
     with pytest.raises(VrrInputError, match="'slices', 'potmesil', 'rokita', 'shinya', "
                                             "'reference'; got 'gather'"):
         render(ONE_PLANE, LENS, method="gather")
+    assert method_options("shinya") == ("n_slots", "seed", "explain", "progress")
+    with pytest.raises(VrrInputError, match="takes no option 'step_d'; its options are 'n_slots'"):
+        render(ONE_PLANE, LENS, method="shinya", step_d=0.1)
     with pytest.raises(VrrInputError, match="`optics`"):
         potmesil(ONE_PLANE, "thin lens")
     with pytest.raises(VrrInputError, match="`n_slots`"):

@@ -18,11 +18,12 @@ methods flatten a layered scene to its visible RGB-D image; only the reference s
 layers), an :class:`vrr.optics.Optics` (:class:`~vrr.optics.ThinLens` or
 :class:`~vrr.optics.EyeOptics`) and keyword-only options, and returns linear light, float32,
 (H, W, C). :data:`METHODS` maps the names of ``vrr simulate --method`` to them; :func:`render`
-looks a name up and calls it.
+looks a name up and calls it, :func:`method_options` lists the options a method takes.
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 import numpy as np
@@ -148,13 +149,30 @@ METHODS: dict[str, Callable] = {
 }
 
 
-def render(scene, optics: Optics, *, method: str = "slices", **options) -> np.ndarray:
-    """Render ``scene`` through ``optics`` with the method named ``method`` (a key of
-    :data:`METHODS`), passing ``options`` on as keywords."""
+def _method(method: str) -> Callable:
     if method not in METHODS:
         raise VrrInputError(f"`method` must be one of {', '.join(repr(k) for k in METHODS)}; "
                             f"got {method!r}")
-    return METHODS[method](scene, optics, **options)
+    return METHODS[method]
 
 
-__all__ = ["METHODS", "render", "slices", "potmesil", "rokita", "shinya", "reference"]
+def method_options(method: str) -> tuple[str, ...]:
+    """The keyword options the method named ``method`` accepts (for a command line to check)."""
+    params = inspect.signature(_method(method)).parameters.values()
+    return tuple(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY)
+
+
+def render(scene, optics: Optics, *, method: str = "slices", **options) -> np.ndarray:
+    """Render ``scene`` through ``optics`` with the method named ``method`` (a key of
+    :data:`METHODS`), passing ``options`` on as keywords; an option the method does not take
+    raises :class:`~vrr.errors.VrrInputError` naming it and listing those it does."""
+    fn = _method(method)
+    unknown = sorted(set(options) - set(method_options(method)))
+    if unknown:
+        raise VrrInputError(f"method {method!r} takes no option {', '.join(map(repr, unknown))}; "
+                            f"its options are {', '.join(map(repr, method_options(method)))}")
+    return fn(scene, optics, **options)
+
+
+__all__ = ["METHODS", "render", "method_options", "slices", "potmesil", "rokita", "shinya",
+           "reference"]

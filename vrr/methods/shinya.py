@@ -55,6 +55,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..errors import VrrInputError
 from ._common import check_callables, check_optics, count_option, to_image, visible_scene
 
 #: Default number of lens-direction slots per pixel (the survey's RDBs hold tens of rays).
@@ -89,8 +90,6 @@ def shinya(scene, optics, *, n_slots: int = DEFAULT_SLOTS, seed: int = 0,
     check_callables(explain=explain, progress=progress)
     n = count_option(n_slots, "n_slots")
     if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-        from ..errors import VrrInputError
-
         raise VrrInputError(f"`seed` must be a whole number ≥ 0; got {seed!r}")
     height, width, channels = s.rgb.shape
     rays = optics.rays(n, channels=channels, seed=int(seed))
