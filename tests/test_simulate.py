@@ -257,3 +257,29 @@ def test_cli_tiles_when_the_memory_budget_needs_it(tmp_path, capsys):
     np.testing.assert_allclose(read_image(tiled)[0], read_image(whole)[0], atol=1e-5)
     code, _, err = run(capsys, *base, "--max-memory-gb", "0.001", "--out", str(tmp_path / "x.exr"))
     assert code == 2 and "--max-memory-gb" in err and "MiB" in err
+
+
+@pytest.mark.parametrize("method", ["slices", "potmesil", "rokita", "shinya"])
+def test_cli_thin_lens_camera_with_every_method(tmp_path, capsys, method):
+    out = tmp_path / f"{method}.exr"
+    code, _, err = run(capsys, "simulate", "--scene", "demo:motorcycle", "--optics", "thinlens",
+                       "--aperture-mm", "6", "--focus-m", "2.5", "--method", method, "--quiet",
+                       "--out", str(out))
+    assert code == 0, err
+    img = read_image(out)[0]
+    assert img.shape == (500, 741, 3) and np.all(np.isfinite(img))
+
+
+def test_cli_optics_options_are_checked(tmp_path, capsys):
+    base = ["simulate", "--scene", "demo:motorcycle", "--out", str(tmp_path / "o.png")]
+    code, _, err = run(capsys, *base, "--optics", "thinlens", "--aperture-mm", "4")
+    assert code == 2 and "--focus-m" in err
+    code, _, err = run(capsys, *base, "--optics", "thinlens", "--aperture-mm", "4",
+                       "--focus-m", "2", "--pupil-mm", "3")
+    assert code == 2 and "--pupil-mm" in err and "thinlens" in err
+    code, _, err = run(capsys, *base, "--focus-m", "2")
+    assert code == 2 and "--pupil-mm is required" in err
+    code, _, err = run(capsys, *base, "--pupil-mm", "3", "--focus-m", "2", "--idf", "airy")
+    assert code == 2 and "--idf" in err
+    code, _, err = run(capsys, *base, "--pupil-mm", "3", "--focus-m", "2", "--method", "magic")
+    assert code == 2 and "magic" in err

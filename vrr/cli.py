@@ -193,8 +193,7 @@ def _cmd_simulate(args):
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
-    eye = _load_eye(args, args.eye)
-    _check_pupil(eye, args.pupil_mm, args.eye)
+    optics = _simulation_optics(args)
     budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
               else _available_memory_bytes() // 2)
     # Measured peak of an untiled render: about 20× the float32 frame (README, "Memory").
@@ -211,17 +210,69 @@ def _cmd_simulate(args):
         tile = max(64, int(math.sqrt(room / per_px) / 2))  # the tile with its margins fits
     frame = resident
     explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
-    image = simulate(scene, eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
-                     accommodation_d=args.accommodation_d, age_years=args.age,
-                     accommodation_max_d=args.accommodation_max_d, step_d=args.step_d,
-                     monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
-                     max_memory_bytes=budget - frame, explain=explain, tile_px=tile,
-                     progress=None if args.quiet else _Progress("vrr simulate"))
+    progress = None if args.quiet else _Progress(f"vrr simulate ({args.method})")
+    if args.method == "slices" and args.optics == "eye":
+        image = simulate(scene, optics, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
+                         accommodation_d=args.accommodation_d, age_years=args.age,
+                         accommodation_max_d=args.accommodation_max_d, step_d=args.step_d,
+                         monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
+                         keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
+                         max_memory_bytes=budget - frame, explain=explain, tile_px=tile,
+                         progress=progress)
+    else:
+        from .methods import render
+
+        options = {"explain": explain, "progress": progress}
+        if args.method == "slices":
+            options.update(step_d=args.step_d, max_memory_bytes=budget - frame, tile_px=tile)
+        elif args.step_d != 0.125 and args.method in ("potmesil", "rokita"):
+            options.update(step_d=args.step_d)
+        image = render(scene, optics, method=args.method, **options)
     write_image(out, image, force=args.force, inputs=inputs)
     if args.explain:
         print(f"wrote {out}", file=sys.stderr)
     return 0
+
+
+def _simulation_optics(args):
+    """The Eye (for the fast eye path) or a vrr.optics object, from the simulate options."""
+    if args.optics == "thinlens":
+        from .optics import ThinLens
+
+        eye_only = [name for name, value in (
+            ("--eye", args.eye), ("--pupil-mm", args.pupil_mm),
+            ("--accommodation-d", args.accommodation_d), ("--age", args.age),
+            ("--accommodation-max-d", args.accommodation_max_d),
+            ("--monochromatic-nm", args.monochromatic_nm), ("--correct", args.correct),
+            ("--no-lca", args.no_lca), ("--keep-tilt", args.keep_tilt), ("--sce", args.sce))
+            if value not in (None, False)]
+        if eye_only:
+            raise VrrInputError(f"{', '.join(eye_only)}: eye options do not apply to "
+                                "--optics thinlens (a thin lens has --aperture-mm, --focus-m "
+                                "and --idf)")
+        if args.aperture_mm is None or args.focus_m is None:
+            raise VrrInputError("--optics thinlens needs --aperture-mm A and --focus-m M "
+                                "(the focus distance)")
+        return ThinLens(args.aperture_mm, args.focus_m, idf=args.idf or "disc")
+    if args.aperture_mm is not None or args.idf is not None:
+        raise VrrInputError("--aperture-mm and --idf are for --optics thinlens; an eye has "
+                            "--pupil-mm")
+    if args.pupil_mm is None:
+        raise VrrInputError("--pupil-mm is required for eye optics (the pupil diameter, mm)")
+    if (args.focus_m is None) == (args.accommodation_d is None):
+        raise VrrInputError("give one of --focus-m M (the fixated distance) and "
+                            "--accommodation-d A")
+    eye = _load_eye(args, args.eye)
+    _check_pupil(eye, args.pupil_mm, args.eye)
+    if args.method == "slices":
+        return eye
+    from .optics import EyeOptics
+
+    return EyeOptics(eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
+                     accommodation_d=args.accommodation_d, age_years=args.age,
+                     accommodation_max_d=args.accommodation_max_d,
+                     monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
+                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce)
 
 
 def _add_simulate(sub):
@@ -246,11 +297,12 @@ def _add_simulate(sub):
                    help="horizontal field of view, degrees")
     g = p.add_argument_group("eye")
     _add_eye_options(g)
-    g.add_argument("--pupil-mm", type=_number("positive"), required=True, metavar="P",
-                   help="pupil diameter, mm")
-    focus = g.add_mutually_exclusive_group(required=True)
+    g.add_argument("--pupil-mm", type=_number("positive"), metavar="P",
+                   help="pupil diameter, mm (required for eye optics)")
+    focus = g.add_mutually_exclusive_group()
     focus.add_argument("--focus-m", type=_number("positive", allow_inf=True), metavar="M",
-                       help="fixated distance, metres (inf allowed): the eye accommodates")
+                       help="fixated distance, metres (inf allowed): the eye accommodates; "
+                            "for a thin lens, its focus distance")
     focus.add_argument("--accommodation-d", type=_number("nonnegative"), metavar="A",
                        help="accommodation, diopters (no best-focus search)")
     amp = g.add_mutually_exclusive_group()
@@ -265,7 +317,19 @@ def _add_simulate(sub):
     g.add_argument("--sce", action="store_true", help="Stiles–Crawford apodisation")
     g.add_argument("--monochromatic-nm", type=_number("positive"), metavar="W",
                    help="every channel uses the monochromatic PSF at W nm")
+    g = p.add_argument_group("camera (instead of an eye)")
+    g.add_argument("--optics", choices=("eye", "thinlens"), default="eye",
+                   help="a measured eye (default) or a thin-lens camera")
+    g.add_argument("--aperture-mm", type=_number("positive"), metavar="A",
+                   help="thin-lens aperture diameter, mm")
+    g.add_argument("--idf", choices=("disc", "gaussian", "airy"),
+                   help="thin lens: intensity distribution across the circle of confusion "
+                        "(default disc)")
     g = p.add_argument_group("rendering")
+    g.add_argument("--method", choices=("slices", "potmesil", "rokita", "shinya", "reference"),
+                   default="slices",
+                   help="slices (default: blurring by discrete depth), the survey's potmesil, "
+                        "rokita, shinya, or the slow ground-truth reference")
     g.add_argument("--step-d", type=_number("positive"), default=0.125, metavar="S",
                    help="slice spacing, diopters (default 0.125)")
     g.add_argument("--max-memory-gb", type=_number("positive"), metavar="G",
