@@ -275,10 +275,8 @@ def _simulation_optics(args):
                      keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce)
 
 
-def _add_simulate(sub):
-    p = sub.add_parser("simulate", help="an RGB-D scene as this eye sees it",
-                       description="Render a scene with depth as a measured eye sees it, focused "
-                                   "at a distance (blurring by discrete depth, 1/8 D slices).")
+def _add_scene_optics(p):
+    """The scene, eye and camera options that simulate and compare share."""
     g = p.add_argument_group("scene")
     g.add_argument("--scene", required=True, metavar="SCENE",
                    help="EXR with R,G,B,Z; an image with --depth or --disparity; "
@@ -325,6 +323,13 @@ def _add_simulate(sub):
     g.add_argument("--idf", choices=("disc", "gaussian", "airy"),
                    help="thin lens: intensity distribution across the circle of confusion "
                         "(default disc)")
+
+
+def _add_simulate(sub):
+    p = sub.add_parser("simulate", help="an RGB-D scene as this eye sees it",
+                       description="Render a scene with depth as a measured eye sees it, focused "
+                                   "at a distance (blurring by discrete depth, 1/8 D slices).")
+    _add_scene_optics(p)
     g = p.add_argument_group("rendering")
     g.add_argument("--method", choices=("slices", "potmesil", "rokita", "shinya", "reference"),
                    default="slices",
@@ -345,6 +350,63 @@ def _add_simulate(sub):
     p.add_argument("--force", action="store_true", help="replace an existing output")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     p.set_defaults(func=_cmd_simulate)
+
+
+def _cmd_compare(args):
+    from ._files import check_output
+    from .compare import compare, figure
+    from .methods import METHODS
+    from .optics import EyeOptics
+    from .scene import load_scene
+
+    inputs = [p for p in (args.scene, args.depth, args.disparity, args.eye)
+              if p and not str(p).startswith("demo:")]
+    out = check_output(args.out, force=args.force, inputs=inputs)
+    if out.suffix.lower() != ".png":
+        raise VrrInputError(f"--out {out}: the figure is a PNG; use a .png name")
+    names = [m.strip() for m in args.methods.split(",") if m.strip()]
+    bad = [m for m in names if m not in METHODS or m == "reference"]
+    if not names or bad:
+        raise VrrInputError(f"--methods {args.methods!r}: give a comma-separated list of "
+                            f"{', '.join(m for m in METHODS if m != 'reference')}")
+    scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
+                       disparity=args.disparity, baseline_mm=args.baseline_mm,
+                       focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
+    args.method = "compare"
+    optics = _simulation_optics(args)
+    if not hasattr(optics, "kernel"):  # an Eye: wrap it as optics
+        optics = EyeOptics(optics, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
+                           accommodation_d=args.accommodation_d, age_years=args.age,
+                           accommodation_max_d=args.accommodation_max_d,
+                           monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
+                           keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce)
+    explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
+    result = compare(scene, optics, methods=names, reference=not args.no_reference,
+                     n_pupil=args.n_pupil, explain=explain)
+    print(result.table())
+    figure(result, out, encoding=scene.encoding if scene.encoding != "linear" else "srgb",
+           title=f"{scene.name}: {optics!r}", force=args.force, inputs=inputs)
+    return 0
+
+
+def _add_compare(sub):
+    p = sub.add_parser("compare", help="methods side by side with their errors, as a figure",
+                       description="Render one scene with several methods and the same optics; "
+                                   "write the images side by side (PNG) and print the errors "
+                                   "against the reference renderer.")
+    _add_scene_optics(p)
+    g = p.add_argument_group("comparison")
+    g.add_argument("--methods", default="slices,potmesil,rokita,shinya", metavar="A,B,C",
+                   help="comma-separated methods (default: slices,potmesil,rokita,shinya)")
+    g.add_argument("--no-reference", action="store_true",
+                   help="skip the (slow) reference renderer and its error metrics")
+    g.add_argument("--n-pupil", type=_count, default=256, metavar="N",
+                   help="lens samples of the reference (default 256)")
+    g.add_argument("--explain", action="store_true", help="print each method's time")
+    p.add_argument("--out", required=True, metavar="FIGURE.png", help="output figure")
+    p.add_argument("--force", action="store_true", help="replace an existing output")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    p.set_defaults(func=_cmd_compare)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -387,6 +449,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_eye)
 
     _add_simulate(sub)
+    _add_compare(sub)
     from .cli_fit import add_fit_command
     add_fit_command(sub, number=_number, count=_count)
     return parser

@@ -1,0 +1,190 @@
+"""Side-by-side comparison of rendering methods on one scene and one optics, with error metrics.
+
+Each method of :data:`vrr.methods.METHODS` renders the scene; the ground truth is the reference
+renderer (accumulation over the lens, :mod:`vrr.reference`; geometric optics). Errors are measured
+over the whole image and in a band around depth edges, where the methods differ most (halos,
+translucency, seams). :func:`figure` draws the images and a metrics table with matplotlib.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from .errors import VrrInputError
+from .layers import LayeredScene
+from .methods import METHODS, render
+from .scene import Scene
+
+#: Vergence jump between neighbouring pixels, D, that counts as a depth edge for the edge band
+#: (a smooth surface changes far less per pixel: a plane from 0.5 to 2 m over 128 px, 0.012 D).
+EDGE_JUMP_D = 0.05
+
+
+def edge_band(depth_m, *, width_px=3, jump_d=EDGE_JUMP_D) -> np.ndarray:
+    """Pixels within ``width_px`` of a depth edge (neighbours ≥ ``jump_d`` apart in vergence).
+
+    Parameters
+    ----------
+    depth_m : array_like, shape (H, W)
+        Depth, metres (+inf allowed).
+    width_px : int
+        Half-width of the band, pixels.
+    jump_d : float
+        Vergence jump (D) between neighbouring pixels that makes an edge.
+
+    Returns
+    -------
+    ndarray of bool, shape (H, W)
+    """
+    v = 1.0 / np.asarray(depth_m, dtype=np.float64)
+    edges = np.zeros(v.shape, bool)
+    dy = np.abs(np.diff(v, axis=0)) >= jump_d
+    dx = np.abs(np.diff(v, axis=1)) >= jump_d
+    edges[1:] |= dy
+    edges[:-1] |= dy
+    edges[:, 1:] |= dx
+    edges[:, :-1] |= dx
+    if width_px > 0 and edges.any():
+        edges = ndimage.binary_dilation(edges, iterations=int(width_px))
+    return edges
+
+
+def errors(image, reference, *, band=None, peak=1.0) -> dict:
+    """RMS, maximum and PSNR (dB, against ``peak``) of ``image − reference``, and in ``band``."""
+    d = np.asarray(image, np.float64) - np.asarray(reference, np.float64)
+    rms = float(np.sqrt(np.mean(d * d)))
+    out = {"rms": rms, "max": float(np.abs(d).max()),
+           "psnr_db": float("inf") if rms == 0 else 20 * math.log10(peak / rms)}
+    if band is not None and np.any(band):
+        db = d[np.asarray(band, bool)]
+        out["band_rms"] = float(np.sqrt(np.mean(db * db)))
+    else:
+        out["band_rms"] = float("nan")
+    return out
+
+
+@dataclass
+class Comparison:
+    """Images (linear, H×W×C), seconds and errors per method; the reference and the edge band."""
+
+    images: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+    errors: dict = field(default_factory=dict)
+    reference: np.ndarray | None = None
+    band: np.ndarray | None = None
+
+    def table(self) -> str:
+        """A plain-text table of the metrics (one row per method)."""
+        rows = ["method       time (s)   RMS      max      PSNR (dB)  edge-band RMS"]
+        for name in self.images:
+            e = self.errors.get(name)
+            if e is None:
+                rows.append(f"{name:<12} {self.seconds[name]:8.2f}   (no reference)")
+            else:
+                rows.append(f"{name:<12} {self.seconds[name]:8.2f}   {e['rms']:.4f}   "
+                            f"{e['max']:.4f}   {e['psnr_db']:8.1f}   {e['band_rms']:.4f}")
+        return "\n".join(rows)
+
+
+def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya"),
+            reference=True, n_pupil=256, options=None, explain=None) -> Comparison:
+    """Render ``scene`` through ``optics`` with each of ``methods``, timed, against the reference.
+
+    Parameters
+    ----------
+    scene : vrr.scene.Scene or vrr.layers.LayeredScene
+        A layered scene gives the reference its hidden layers (a true ground truth); a plain
+        RGB-D scene is rendered by the reference as one layer (approximate at occlusion edges).
+    optics : vrr.optics.Optics
+        Thin lens or eye (:class:`vrr.optics.ThinLens`, :class:`vrr.optics.EyeOptics`).
+    methods : sequence of str
+        Keys of :data:`vrr.methods.METHODS`.
+    reference : bool
+        Also render the reference with ``n_pupil`` lens samples and measure errors against it.
+    options : dict, optional
+        Per-method keyword options, ``{method: {option: value}}``.
+
+    Returns
+    -------
+    Comparison
+    """
+    names = list(methods)
+    for name in names:
+        if name not in METHODS:
+            raise VrrInputError(f"method must be one of {', '.join(map(repr, METHODS))}; "
+                                f"got {name!r}")
+    options = options or {}
+    out = Comparison()
+    flat = scene.flatten() if isinstance(scene, LayeredScene) else scene
+    if not isinstance(flat, Scene):
+        raise VrrInputError("`scene` must be a vrr.scene.Scene or vrr.layers.LayeredScene")
+    for name in names:
+        t0 = time.perf_counter()
+        out.images[name] = render(scene, optics, method=name, **options.get(name, {}))
+        out.seconds[name] = time.perf_counter() - t0
+        if explain is not None:
+            explain(f"{name}: {out.seconds[name]:.2f} s")
+    if reference:
+        import warnings
+
+        from .reference import SingleLayerWarning
+
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SingleLayerWarning)
+            out.reference = render(scene, optics, method="reference", n_pupil=n_pupil)
+        out.seconds["reference"] = time.perf_counter() - t0
+        out.band = edge_band(flat.depth_m)
+        peak = float(max(out.reference.max(), 1e-12))
+        for name, img in out.images.items():
+            out.errors[name] = errors(img, out.reference, band=out.band, peak=peak)
+    return out
+
+
+def figure(result: Comparison, path, *, encoding="srgb", title="", force=False, inputs=()):
+    """Write the images side by side (reference last) with the metrics table, as a PNG.
+
+    Needs matplotlib (``pip install matplotlib``); written atomically, replaced only with
+    ``force``.
+    """
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise VrrInputError("figures need matplotlib: pip install matplotlib") from None
+    from ._files import atomic_write
+    from .color import encode
+
+    panels = list(result.images.items())
+    if result.reference is not None:
+        panels.append(("reference", result.reference))
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.9), squeeze=False)
+    for ax, (name, img) in zip(axes[0], panels, strict=True):
+        shown = np.clip(encode(img, encoding), 0, 1)
+        ax.imshow(shown[..., 0] if shown.shape[2] == 1 else shown,
+                  cmap="gray" if shown.shape[2] == 1 else None, vmin=0, vmax=1)
+        ax.set_axis_off()
+        e = result.errors.get(name)
+        sub = f"{result.seconds.get(name, float('nan')):.2f} s"
+        if e is not None:
+            sub += f"\nRMS {e['rms']:.4f}, edge {e['band_rms']:.4f}"
+        ax.set_title(f"{name}\n{sub}", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.9) if title else None)
+
+    def write(tmp):
+        fig.savefig(tmp, dpi=110, format="png")
+
+    try:
+        return atomic_write(path, write, force=force, inputs=inputs)
+    finally:
+        plt.close(fig)
