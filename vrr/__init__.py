@@ -16,10 +16,13 @@ Map of the package (arrays in, arrays out at the bottom; small objects on top):
 - ``blur``            FFT convolution with cropped kernels and cached spectra
 - ``composite``       occlusion-aware compositing of the blurred slices (``render_slices``)
 - ``simulate``        patient simulation: eye state, per-slice PSF kernels, the render
+- ``optics``          thin-lens camera and eye behind one interface (kernels, rays)
+- ``methods``         the survey's methods: slices, Potmesil, Rokita, Shinya, reference
+- ``compare``         methods side by side with their errors; figures
 - ``layers``          layered (RGBA stack) scenes for ground truth
 - ``reference``       the ground-truth renderer: accumulation over the pupil
 - ``errors``          ``VrrInputError``: a user's mistake (the CLI exits 2)
-- ``cli``             the ``vrr`` command line
+- ``cli``, ``cli_fit`` the ``vrr`` command line
 """
 
 __version__ = "0.1.0"
