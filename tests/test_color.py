@@ -46,3 +46,18 @@ def test_srgb_round_trip_nd_and_linear_passthrough():
     assert decode(np.float32(0.5), "srgb") == pytest.approx(0.21404, abs=1e-5)
     with pytest.raises(VrrInputError, match="encoding"):
         encode(x, "gamma22")
+
+
+def test_channel_wavelengths_strata():
+    from vrr.color import channel_wavelengths
+
+    wl, w = channel_wavelengths(1)
+    np.testing.assert_allclose(wl, srgb_channel_weights() @ CHANNEL_WAVELENGTHS_NM)  # centroids
+    np.testing.assert_allclose(w, np.eye(3))
+    wl3, w3 = channel_wavelengths(3)
+    assert wl3.shape == (9,) and np.all(np.diff(wl3[:3]) > 0)
+    np.testing.assert_allclose(w3.sum(axis=1), 1.0)
+    full, wf = channel_wavelengths("spectral")
+    np.testing.assert_array_equal(full, CHANNEL_WAVELENGTHS_NM)
+    with pytest.raises(VrrInputError, match="wavelengths_per_channel"):
+        channel_wavelengths(0)

@@ -283,3 +283,23 @@ def test_cli_optics_options_are_checked(tmp_path, capsys):
     assert code == 2 and "--idf" in err
     code, _, err = run(capsys, *base, "--pupil-mm", "3", "--focus-m", "2", "--method", "magic")
     assert code == 2 and "magic" in err
+
+
+@pytest.mark.parametrize("quality", ["draft", "standard", "high"])
+def test_quality_presets_render_close_to_the_default(quality):
+    rng = np.random.default_rng(2)
+    s = scene(texture(24, 24), rng.uniform(0.5, 2.0, (24, 24)))
+    default = simulate(s, EYE, pupil_mm=4.0, focus_m=1.0)
+    img, state = simulate(s, EYE, pupil_mm=4.0, focus_m=1.0, quality=quality,
+                          return_state=True)
+    assert any(f"quality {quality}" in n for n in state.notes)
+    assert np.abs(img - default).max() < 0.05
+    with pytest.raises(VrrInputError, match="quality"):
+        simulate(s, EYE, pupil_mm=4.0, focus_m=1.0, quality="best")
+
+
+def test_one_wavelength_per_channel_keeps_a_white_world_white():
+    rng = np.random.default_rng(3)
+    s = scene(np.ones((20, 20, 3)), rng.uniform(0.3, 3.0, (20, 20)))
+    img = simulate(s, EYE, pupil_mm=5.0, focus_m=1.0, wavelengths_per_channel=1)
+    np.testing.assert_allclose(img, 1.0, atol=1e-5)

@@ -211,6 +211,12 @@ def _cmd_simulate(args):
     frame = resident
     explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
     progress = None if args.quiet else _Progress(f"vrr simulate ({args.method})")
+    if args.quality is not None and (args.step_d is not None or args.method != "slices"
+                                     or args.optics != "eye"):
+        raise VrrInputError("--quality sets the slice step itself and applies to the eye's "
+                            "slices method; drop --step-d (or --quality)")
+    if args.step_d is None:
+        args.step_d = 0.125
     if args.method == "slices" and args.optics == "eye":
         image = simulate(scene, optics, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
                          accommodation_d=args.accommodation_d, age_years=args.age,
@@ -218,7 +224,7 @@ def _cmd_simulate(args):
                          monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
                          keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
                          max_memory_bytes=budget - frame, explain=explain, tile_px=tile,
-                         progress=progress)
+                         quality=args.quality, progress=progress)
     else:
         from .methods import render
 
@@ -335,8 +341,12 @@ def _add_simulate(sub):
                    default="slices",
                    help="slices (default: blurring by discrete depth), the survey's potmesil, "
                         "rokita, shinya, or the slow ground-truth reference")
-    g.add_argument("--step-d", type=_number("positive"), default=0.125, metavar="S",
+    g.add_argument("--step-d", type=_number("positive"), metavar="S",
                    help="slice spacing, diopters (default 0.125)")
+    g.add_argument("--quality", choices=("draft", "standard", "high"),
+                   help="a preset on the measured accuracy–time front (docs/accuracy.md): "
+                        "slice step, kernel crop, wavelengths; --explain shows its expected "
+                        "error")
     g.add_argument("--max-memory-gb", type=_number("positive"), metavar="G",
                    help="memory budget, GiB (default: half the available memory)")
     g.add_argument("--tile-px", type=_count, metavar="T",

@@ -58,6 +58,48 @@ def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     return rgb / sums
 
 
+def channel_wavelengths(per_channel="spectral", wavelengths_nm=CHANNEL_WAVELENGTHS_NM):
+    """Wavelengths and weights that stand for each sRGB channel: the full grid, or m per channel.
+
+    ``'spectral'``: ``wavelengths_nm`` with :func:`srgb_channel_weights`. An integer m ≥ 1: each
+    channel's weight over that grid, read as a distribution, is cut into m strata of equal weight
+    (a bin is split where a stratum boundary falls inside it) and each stratum is traced at its
+    weighted-mean wavelength with weight 1/m (m = 1: the channel's centroid wavelength, e.g.
+    602 nm for R). The accuracy study (docs/accuracy.md) measures what this costs.
+
+    Parameters
+    ----------
+    per_channel : 'spectral' or int
+    wavelengths_nm : array_like
+        The spectral grid, nm.
+
+    Returns
+    -------
+    (wavelengths_nm, weights)
+        ndarray (n,) in nm and (3, n), each row summing to 1.
+    """
+    w = srgb_channel_weights(wavelengths_nm)
+    wl = np.asarray(wavelengths_nm, dtype=float).ravel()
+    if per_channel == "spectral":
+        return wl, w
+    if not isinstance(per_channel, (int, np.integer)) or isinstance(per_channel, bool) \
+            or per_channel < 1:
+        raise VrrInputError(f"`wavelengths_per_channel` must be 'spectral' or a whole number "
+                            f"≥ 1; got {per_channel!r}")
+    m = int(per_channel)
+    nodes = []
+    for ch in range(w.shape[0]):
+        hi = np.cumsum(w[ch])
+        lo = hi - w[ch]
+        for j in range(m):
+            share = np.clip(np.minimum(hi, (j + 1) / m) - np.maximum(lo, j / m), 0.0, None)
+            nodes.append(float(np.sum(share * wl) / np.sum(share)))
+    weights = np.zeros((w.shape[0], len(nodes)))
+    for ch in range(w.shape[0]):
+        weights[ch, ch * m:(ch + 1) * m] = 1.0 / m
+    return np.array(nodes), weights
+
+
 def luminance_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     """Weights of each wavelength in luminance: the CIE 1931 ȳ (= V(λ)) function, summing to 1.
 

@@ -20,7 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .color import CHANNEL_WAVELENGTHS_NM, luminance_weights, srgb_channel_weights
+from .color import (
+    CHANNEL_WAVELENGTHS_NM,
+    channel_wavelengths,
+    luminance_weights,
+    srgb_channel_weights,
+)
 from .composite import render_slices
 from .errors import VrrInputError
 from .eye import DEFAULT_ACCOMMODATION_MAX_D, Eye, accommodation_amplitude_d
@@ -97,13 +102,14 @@ class Light:
 
 def prepare_eye(eye: Eye | None, *, pupil_mm, channels, focus_m=None, accommodation_d=None,
                 age_years=None, accommodation_max_d=None, monochromatic_nm=None, lca=True,
-                keep_tilt=False, correct=False, sce=False):
+                keep_tilt=False, correct=False, sce=False, wavelengths_per_channel="spectral"):
     """What every renderer of an eye needs: the eye (corrected), its state and the light.
 
     Checks the pupil (mm, ≤ the measured pupil), applies ``correct``, solves the accommodation
     (:func:`eye_state`) and chooses the wavelengths: monochromatic at ``monochromatic_nm`` (nm,
     380–780), luminance (V(λ)) for a one-channel scene, or the sRGB channel sensitivities over
-    400–700 nm in 10 nm steps. Returns ``(eye, EyeState, Light)``; the state's notes say why.
+    400–700 nm in 10 nm steps (or ``wavelengths_per_channel`` of them per channel:
+    :func:`vrr.color.channel_wavelengths`). Returns ``(eye, EyeState, Light)``; the notes say why.
     """
     eye = Eye.aberration_free() if eye is None else eye
     if not isinstance(eye, Eye):
@@ -137,11 +143,17 @@ def prepare_eye(eye: Eye | None, *, pupil_mm, channels, focus_m=None, accommodat
     elif channels == 1:
         light = Light(CHANNEL_WAVELENGTHS_NM, luminance_weights(CHANNEL_WAVELENGTHS_NM), True)
         notes.append("light: monochrome scene taken as luminance, V(λ) over 400–700 nm")
-    else:
+    elif wavelengths_per_channel == "spectral":
         light = Light(CHANNEL_WAVELENGTHS_NM, srgb_channel_weights(CHANNEL_WAVELENGTHS_NM),
                       False)
         notes.append("light: sRGB channels, each weighting 400–700 nm (10 nm steps) by the "
                      "CIE 1931 functions in linear sRGB")
+    else:
+        wl, wts = channel_wavelengths(wavelengths_per_channel)
+        light = Light(wl, wts, False)
+        notes.append(f"light: sRGB channels, {wavelengths_per_channel} wavelength(s) each "
+                     f"({', '.join(f'{v:.0f}' for v in wl)} nm: equal-weight strata of the "
+                     "CIE 1931 channel sensitivities)")
     notes.append(f"chromatic aberration: {'on' if lca else 'off (--no-lca)'} "
                  f"(re the eye data's {eye.wavelength_nm:g} nm)")
     notes.append("tilt: " + ("kept (--keep-tilt)" if keep_tilt
@@ -283,7 +295,8 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
              monochromatic_nm=None, lca=True, keep_tilt=False, correct=False, sce=False,
              crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
              explain: Callable | None = None, progress: Callable | None = None,
-             tile_px=None, return_state=False):
+             tile_px=None, wavelengths_per_channel="spectral", quality=None,
+             return_state=False):
     """The scene as ``eye`` sees it, in linear light.
 
     Parameters
@@ -325,6 +338,12 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
         ``explain(line)`` receives the plan; ``progress(done, total)`` after each slice.
     tile_px : int, optional
         Render in tiles of this many pixels a side (bounded memory; :func:`render_tiled`).
+    wavelengths_per_channel : 'spectral' or int
+        31 wavelengths per sRGB channel (default) or m per channel
+        (:func:`vrr.color.channel_wavelengths`).
+    quality : {'draft', 'standard', 'high'}, optional
+        A preset on the measured accuracy–time front (:mod:`vrr.quality`); it sets ``step_d``,
+        ``crop_energy`` and ``wavelengths_per_channel`` (overriding the arguments).
     return_state : bool
         Also return the :class:`EyeState`.
 
@@ -336,11 +355,23 @@ def simulate(scene: Scene, eye: Eye | None = None, *, pupil_mm, focus_m=None,
     if not isinstance(scene, Scene):
         raise VrrInputError("`scene` must be a vrr.scene.Scene (see vrr.scene.load_scene)")
     channels = scene.rgb.shape[2]
+    preset = None
+    if quality is not None:
+        from .quality import preset as quality_preset
+
+        preset = quality_preset(quality)
+        step_d, crop_energy = preset.step_d, preset.crop_energy
+        wavelengths_per_channel = preset.wavelengths_per_channel
     eye, state, light = prepare_eye(
         eye, pupil_mm=pupil_mm, channels=channels, focus_m=focus_m,
         accommodation_d=accommodation_d, age_years=age_years,
         accommodation_max_d=accommodation_max_d, monochromatic_nm=monochromatic_nm, lca=lca,
-        keep_tilt=keep_tilt, correct=correct, sce=sce)
+        keep_tilt=keep_tilt, correct=correct, sce=sce,
+        wavelengths_per_channel=wavelengths_per_channel)
+    if preset is not None:
+        from .quality import describe
+
+        state.notes.append(describe(preset.name))
     p, a, wl, weights, shared = (state.pupil_mm, state.accommodation_d, light.wavelengths_nm,
                                  light.weights, light.shared)
     pitch_arcmin = scene.pixel_pitch_rad / ARCMIN
