@@ -40,10 +40,12 @@ float32 round-off.
 
 Time: per scene, the cost a cold ``simulate()`` call pays — the PSF kernels of the slices the
 render asks for plus the compositing. Each slice kernel is computed once per (wavelength set,
-precision) and its time recorded (single-threaded FFTs, ``workers=1``, so that the other work
-on a shared machine disturbs the numbers less); a setting's time is the sum of the recorded
-times of the kernels it uses plus its own compositing time. The eye's best-focus search (shared
-by every setting, cached) is excluded. Reported times are sums over the study scenes.
+precision), with the PSF engine's caches emptied before each set, and its time is recorded;
+FFTs are single-threaded (``workers=1``), so that other work on a shared machine disturbs the
+numbers less. A setting's time is the sum of the recorded times of the kernels it uses plus its
+own compositing time (the best of :data:`RENDER_REPEATS` renders). The eye's best-focus search
+(shared by every setting, cached) is excluded. Reported times are sums over the study scenes;
+kernel times are single measurements, so ties within ~10 % are noise.
 
 Errors, per scene, against the reference (both clipped to [0, 1] and sRGB-encoded: the image as
 shown, peak 1):
@@ -198,6 +200,18 @@ def spectral_nodes(per_channel) -> tuple[np.ndarray, np.ndarray]:
     return nodes, weights
 
 
+def cold_caches() -> None:
+    """Empty the PSF engine's caches (pupil grids, wavefronts, sizes): each kernel bank then
+    starts as a fresh ``simulate()`` process would, not helped by the previous bank."""
+    import vrr.psf
+    import vrr.zernike
+
+    for module in (vrr.psf, vrr.zernike):
+        for obj in vars(module).values():
+            if callable(getattr(obj, "cache_clear", None)):
+                obj.cache_clear()
+
+
 class TimedBank:
     """A :class:`_KernelBank` that records how long each slice's kernels took to compute."""
 
@@ -283,6 +297,16 @@ def build_scenes(n: int) -> list[Study]:
     ]
 
 
+def smallest_jump(depth_m) -> float:
+    """The smallest vergence jump (D) between 4-neighbours that counts as a depth edge."""
+    with np.errstate(divide="ignore"):
+        v = 1.0 / np.asarray(depth_m, dtype=np.float64)
+    jumps = np.concatenate([np.abs(np.diff(v, axis=0)).ravel(),
+                            np.abs(np.diff(v, axis=1)).ravel()])
+    jumps = jumps[jumps > EDGE_JUMP_D]
+    return float(jumps.min()) if jumps.size else math.nan
+
+
 def edge_band(depth_m, accommodation_d, band_px) -> np.ndarray:
     """Pixels within ``band_px`` of a depth discontinuity (vergence jump > EDGE_JUMP_D)."""
     v = accommodation_d - defocus_map(depth_m, accommodation_d)  # 1/z
@@ -349,6 +373,15 @@ def machine() -> dict:
                                 capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         commit = "unknown"
+    try:
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "vrr", "benchmarks"],
+                               cwd=ROOT, capture_output=True, text=True,
+                               check=True).stdout.split("\n")
+        dirty = sorted(line[3:] for line in dirty if line.strip())
+    except (OSError, subprocess.CalledProcessError):
+        dirty = []
+    if dirty:
+        commit += f" (with uncommitted changes in the shared checkout: {', '.join(dirty)})"
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {"cpu": cpu, "cores": f"{usable} usable ({os.cpu_count()} logical)",
             "python": platform.python_version(), "numpy": np.__version__,
@@ -390,6 +423,7 @@ def run_method(fn, study, eye, flat, ref, band, ref_lab) -> dict:
     from vrr.optics import EyeOptics
 
     optics = EyeOptics(eye, pupil_mm=PUPIL_MM, workers=WORKERS, **study.focus)
+    cold_caches()
     params = inspect.signature(fn).parameters
     kw = {k: v for k, v in (("step_d", BASELINE[0]), ("crop_energy", BASELINE[1]),
                             ("workers", WORKERS)) if k in params}
@@ -407,6 +441,7 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
     flat = study.scene.flatten()
     a, _, _ = eye_state(eye, pupil_mm=PUPIL_MM, **study.focus)
     band = edge_band(flat.depth_m, a, band_px)
+    min_jump = smallest_jump(flat.depth_m)
     dmap = defocus_map(flat.depth_m, a)
     t0 = time.perf_counter()
     reps = [render_reference(study.scene, eye, pupil_mm=PUPIL_MM, n_pupil=rays, seed=s,
@@ -423,6 +458,7 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
     for s in grid:
         key = (s.wavelengths, s.precision)
         if key not in banks:
+            cold_caches()
             banks[key] = TimedBank(eye, pitch, s.wavelengths, s.precision)
         bank = banks[key]
         bank.used, bank.spent = set(), 0.0
@@ -471,7 +507,7 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
                                     f"PSNR {r['psnr']:.1f} dB, edge {fmt(r['edge'], '.4f')}, "
                                     f"ΔE00 {r['de']:.3f}, {r['time']:.2f} s"))
     return {"rows": rows, "methods": done, "gaps": gaps, "noise": noise, "t_ref": t_ref,
-            "band_px": int(band.sum()),
+            "band_px": int(band.sum()), "min_jump": min_jump,
             "pixels": band.size, "a": a,
             "vergence": (float((a - dmap).min()), float((a - dmap).max()))}
 
@@ -830,6 +866,11 @@ def presets_section(agg, front) -> list[str]:
     return lines
 
 
+def _jumps(result) -> float:
+    """The smallest vergence jump (D) across the scene's depth edges."""
+    return result["min_jump"]
+
+
 def _share(x, total):
     return 100.0 * x / total if total > 0 else 0.0
 
@@ -924,7 +965,7 @@ def conclusions(agg, front, results, studies, grid, methods) -> list[str]:
     floor = {c.name: results[c.name]["rows"][b]["psnr"] for c in ctrl}
     worst_ctrl = min(floor.values()) if floor else math.nan
     share = {n: 10 ** ((results[n]["rows"][b]["psnr"] - worst_ctrl) / 10) for n in names}
-    best = max(agg, key=lambda s: agg[s]["psnr"])
+    best = max(agg, key=lambda s: (round(agg[s]["psnr"], 2), -agg[s]["time"]))
     out.append("- **The floor is the method, not the settings.** No setting takes the mean "
                f"PSNR past {agg[best]['psnr']:.2f} dB ({best.label}). Depth edges carry the "
                "error: " + "; ".join(lines) + ". There the RGB-D input lacks what a blurred "
@@ -947,6 +988,21 @@ def conclusions(agg, front, results, studies, grid, methods) -> list[str]:
                        f"{n} " + ", ".join(f"{gap:g} D → {x['psnr']:.1f} dB"
                                            for gap, x in r.items())
                        for n, r in occl_gap.items()) + ".")
+        default_gap = GAPS[0]
+        for gap in GAPS[1:]:
+            if all(results[n]["gaps"][gap]["psnr"] >= results[n]["gaps"][default_gap]["psnr"]
+                   - PARETO_TOLERANCE[0] for n in names):
+                jumps = min(_jumps(results[n]) for n in occl) if occl else math.nan
+                wide = np.mean([results[n]["gaps"][gap]["psnr"] for n in names])
+                narrow = np.mean([results[n]["gaps"][default_gap]["psnr"] for n in names])
+                out.append(f"- A {gap:g} D gap is as good as {default_gap:g} D or better on "
+                           f"every study scene here (mean PSNR {wide:.2f} against "
+                           f"{narrow:.2f} dB), "
+                           f"but its occluding edges are depth jumps of {jumps:.2f} D or more; "
+                           f"a real edge whose jump lies between {default_gap:g} and {gap:g} D "
+                           "would blend (a halo) instead of occluding. Worth a study of its own "
+                           "before changing the default.")
+                break
     # Methods.
     if methods:
         txt, joins = [], []
