@@ -27,16 +27,19 @@ with each setting changed:
 - wavelengths per channel: ``spectral`` (default: 31 wavelengths, 400–700 nm in 10 nm steps,
   weighted by :func:`vrr.color.srgb_channel_weights`), ``3`` (each channel's weight cut into 3
   strata of equal weight, each traced at its weighted-mean wavelength with weight 1/3), ``1``
-  (each channel monochromatic at its weighted-mean wavelength). ``simulate`` has no option for
-  this; the script passes ``wavelengths_nm`` and ``weights`` to ``_KernelBank``
-  (:func:`spectral_nodes`);
+  (each channel monochromatic at its weighted-mean wavelength): ``simulate``'s
+  ``wavelengths_per_channel`` (:func:`vrr.color.channel_wavelengths`; the script carries the
+  same rule in :func:`spectral_nodes` for checkouts without it) handed to ``_KernelBank``;
 - PSF precision: ``single`` (complex64 FFTs, the default) or ``double`` (set on the bank's
-  ``kw['precision']``; ``simulate`` has no option for it either). Compositing is float32 always;
-- methods: the slicing engine only (``vrr/methods/`` did not exist when this was written; the
-  script reports any method module it finds but does not know how to call it).
+  ``kw['precision']``; ``simulate`` has no option for it). Compositing is float32 always;
+- methods: the slicing engine's settings above, and each rendering function of
+  ``vrr/methods/`` (``vrr.methods.<name>.<name>(scene, optics, ...)``, here potmesil, rokita,
+  shinya) at its defaults with 1/8 D bins and 0.999 crops where it takes them, the eye given as
+  :class:`vrr.optics.EyeOptics`.
 
-The baseline setting (1/8 D, 0.999, spectral, single) is checked to reproduce ``simulate()`` to
-float32 round-off.
+The settings 1/8 D and 0.999 with 1, 3 and 31 wavelengths per channel are checked to reproduce
+``simulate()`` to float32 round-off (the 1 and 3 only where ``simulate`` has
+``wavelengths_per_channel``).
 
 Time: per scene, the cost a cold ``simulate()`` call pays — the PSF kernels of the slices the
 render asks for plus the compositing. Each slice kernel is computed once per (wavelength set,
@@ -134,6 +137,9 @@ FINEST = (1 / 32, 1.0, "spectral", "single")
 #: (the Pareto front keeps the faster one): well above the reference noise, well below what a
 #: viewer sees.
 PARETO_TOLERANCE = (0.05, 0.01)
+#: Relative time difference below which two settings count as equally fast (kernel times are
+#: single measurements on a shared machine).
+TIME_TIE = 0.10
 #: Image size for the extrapolated time column: kernels as measured, compositing scaled by the
 #: pixel count (FFT work grows a little faster than that, so it is a lower bound).
 LARGE_PX = 1024 * 1024
@@ -179,6 +185,12 @@ def spectral_nodes(per_channel) -> tuple[np.ndarray, np.ndarray]:
     stratum is traced at its weighted-mean wavelength with weight 1/m (m = 1: the channel's
     centroid wavelength). Returns ``(wavelengths (C·m,), weights (C, C·m))``, rows summing to 1.
     """
+    try:
+        from vrr.color import channel_wavelengths
+    except ImportError:  # an older checkout: the same rule, here
+        pass
+    else:
+        return channel_wavelengths(per_channel)
     wl = CHANNEL_WAVELENGTHS_NM
     w = srgb_channel_weights(wl)
     if per_channel == "spectral":
@@ -437,6 +449,23 @@ def run_method(fn, study, eye, flat, ref, band, ref_lab) -> dict:
     return m
 
 
+def check_against_simulate(study, eye, flat, s: Setting, img) -> None:
+    """The script's render of setting ``s`` must be what ``simulate()`` gives for it."""
+    import inspect
+
+    kw = {}
+    if s.wavelengths != "spectral":
+        if "wavelengths_per_channel" not in inspect.signature(simulate).parameters:
+            return
+        kw["wavelengths_per_channel"] = s.wavelengths
+    sim = simulate(flat, eye, pupil_mm=PUPIL_MM, step_d=s.step_d, crop_energy=s.crop,
+                   workers=WORKERS, **kw, **study.focus)
+    diff = float(np.abs(sim - img).max())
+    if diff > 1e-5:
+        raise SystemExit(f"{study.name}, {s.label}: differs from simulate() by {diff:.2e}; "
+                         "the script no longer mirrors simulate")
+
+
 def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
     flat = study.scene.flatten()
     a, _, _ = eye_state(eye, pupil_mm=PUPIL_MM, **study.focus)
@@ -476,13 +505,8 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
         m = metrics(img, ref, band, ref_lab)
         m.update(t_psf=t_psf, t_render=t_render, time=t_psf + t_render, slices=len(bank.used))
         rows[s] = m
-        if (s.step_d, s.crop, s.wavelengths, s.precision) == BASELINE:
-            sim = simulate(flat, eye, pupil_mm=PUPIL_MM, step_d=s.step_d, crop_energy=s.crop,
-                           workers=WORKERS, **study.focus)
-            diff = float(np.abs(sim - img).max())
-            if diff > 1e-5:
-                raise SystemExit(f"{study.name}: the baseline differs from simulate() by "
-                                 f"{diff:.2e}; the script no longer mirrors simulate")
+        if (s.step_d, s.crop, s.precision) == (BASELINE[0], BASELINE[1], BASELINE[3]):
+            check_against_simulate(study, eye, flat, s, img)
     # Not a time trade, but an accuracy setting of the same engine: the occlusion gap.
     gaps = {}
     bank = banks[(BASELINE[2], BASELINE[3])]
@@ -545,23 +569,33 @@ def method_aggregates(results, studies, methods) -> dict:
     return out
 
 
-def dominates(a: dict, b: dict, key: str) -> bool:
-    """``a`` is no slower than ``b`` and not worse on mean PSNR or mean ΔE₀₀ by more than the
-    tolerances (:data:`PARETO_TOLERANCE`): b is then not worth its time."""
+def _nominally_cheaper(sa: Setting, sb: Setting) -> bool:
+    """``sa`` asks for no more work than ``sb`` in any setting (and they differ)."""
+    count = {1: 1, 3: 3, "spectral": 31}
+    return (sa != sb and count[sa.wavelengths] <= count[sb.wavelengths]
+            and sa.step_d >= sb.step_d and sa.crop <= sb.crop
+            and (sa.precision == "single" or sb.precision == "double"))
+
+
+def dominates(a: dict, b: dict, key: str, sa: Setting | None = None,
+              sb: Setting | None = None) -> bool:
+    """``a`` is at least as good as ``b`` on mean PSNR and mean ΔE₀₀ (within
+    :data:`PARETO_TOLERANCE`) and either clearly faster (by more than :data:`TIME_TIE`) or tied
+    on time while asking for no more work in any setting: b is then not worth its time."""
     tol_db, tol_de = PARETO_TOLERANCE
-    return (a[key] <= b[key] and a["psnr"] >= b["psnr"] - tol_db
-            and a["de"] <= b["de"] + tol_de)
+    if not (a["psnr"] >= b["psnr"] - tol_db and a["de"] <= b["de"] + tol_de):
+        return False
+    if a[key] * (1 + TIME_TIE) < b[key]:
+        return True
+    tied = a[key] <= b[key] * (1 + TIME_TIE) and b[key] <= a[key] * (1 + TIME_TIE)
+    return tied and sa is not None and sb is not None and _nominally_cheaper(sa, sb)
 
 
 def pareto(agg, key="time") -> list[Setting]:
-    """Settings no other one dominates (:func:`dominates`), fastest first; among settings equal
-    within the tolerances the fastest stays."""
-    order = sorted(agg, key=lambda s: (agg[s][key], -agg[s]["psnr"], agg[s]["de"]))
-    front = []
-    for i, s in enumerate(order):
-        if not any(dominates(agg[t], agg[s], key) for t in order[:i]):
-            front.append(s)
-    return front
+    """Settings no other one dominates (:func:`dominates`), fastest first."""
+    front = [s for s in agg
+             if not any(dominates(agg[t], agg[s], key, t, s) for t in agg if t != s)]
+    return sorted(front, key=lambda s: (agg[s][key], -agg[s]["psnr"]))
 
 
 def plot(agg, front, baseline, path: Path, title: str, magg=None):
@@ -756,10 +790,13 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     # Pareto front.
     lines += ["", "## The Pareto front", "",
               f"![Pareto plot: time against error for every setting]({png.name})", "",
-              "The front holds the settings that no faster setting matches on both mean PSNR "
-              f"and mean ΔE₀₀ (within {PARETO_TOLERANCE[0]} dB and {PARETO_TOLERANCE[1]} ΔE₀₀, "
-              "below which two settings count as equally good), fastest first; every other "
-              "setting is slower without being better. *1 MP* is the time extrapolated to a "
+              "The front holds the settings that no other setting beats: one beats another "
+              "when it is as good on both mean PSNR and mean ΔE₀₀ (within "
+              f"{PARETO_TOLERANCE[0]} dB and {PARETO_TOLERANCE[1]} ΔE₀₀, below which two "
+              f"settings count as equally good) and either more than {100 * TIME_TIE:.0f} % "
+              "faster, or as fast within that and asking for no more work in any setting "
+              "(step, crop, wavelengths, precision). Fastest first; every other setting is "
+              "slower without being better. *1 MP* is the time extrapolated to a "
               "1024×1024 scene: kernels as measured, compositing scaled by the pixel count "
               "(a lower bound).",
               "", "| # | setting | time | 1 MP | mean PSNR | worst PSNR | max error | edge RMSE "
@@ -885,7 +922,7 @@ def conclusions(agg, front, results, studies, grid, methods) -> list[str]:
     # The front.
     on = "is on the front"
     if b not in front:
-        by = [t for t in grid if t != b and dominates(agg[t], base, "time")]
+        by = [t for t in grid if t != b and dominates(agg[t], base, "time", t, b)]
         t = min(by, key=lambda t: agg[t]["time"])
         on = (f"is not on the front: {t.label} is as good within the tolerances "
               f"({agg[t]['psnr']:.2f} dB, ΔE₀₀ {agg[t]['de']:.3f}) in "
