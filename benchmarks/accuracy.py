@@ -814,7 +814,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     lines += conclusions(agg, front, results, studies, grid, methods)
 
     # Presets.
-    lines += presets_section(agg, front)
+    lines += presets_section(agg, front, results, studies)
 
     # Methods.
     lines += ["", "## Methods", ""]
@@ -875,7 +875,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     path.write_text("\n".join(lines), encoding="utf-8")
 
 
-def presets_section(agg, front) -> list[str]:
+def presets_section(agg, front, results=None, studies=()) -> list[str]:
     """This run's numbers for the presets of :mod:`vrr.quality`, beside the constants stored."""
     try:
         from vrr import quality
@@ -900,6 +900,15 @@ def presets_section(agg, front) -> list[str]:
             f"({r['time'] / base['time']:.2g}×; [{p.relative_time:.2g}×]) | {r['psnr']:.2f} dB "
             f"[{p.psnr_db:.2f}] | {r['psnr_min']:.2f} dB [{p.worst_psnr_db:.2f}] | "
             f"{r['edge']:.4f} [{p.edge_rmse:.4f}] | {r['de']:.3f} [{p.delta_e2000:.2f}] |")
+    ctrl = [st for st in studies if st.control]
+    if results is not None and ctrl:
+        loss = [results[c.name]["rows"][Setting(1 / 8, 0.999, "spectral", "single")]["psnr"]
+                - results[c.name]["rows"][Setting(1 / 8, 0.99, "spectral", "single")]["psnr"]
+                for c in ctrl]
+        lines += ["", "Front points with 0.99 crops are not used: they reach the front only "
+                  "because the study scenes' method error hides the crop, and on the lone "
+                  f"planes, where nothing else errs, 0.99 costs {min(loss):.1f}–"
+                  f"{max(loss):.1f} dB against 0.999."]
     return lines
 
 

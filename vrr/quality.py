@@ -84,9 +84,12 @@ class Preset:
                 "precision": self.precision}
 
 
-# Expected errors measured by `python benchmarks/accuracy.py` (docs/accuracy.md of that run:
-# MEASURED_BY below); rerun it and update these constants when the engine changes.
-MEASURED_BY = "benchmarks/accuracy.py, run 2026-12-13 on an Intel Xeon (2 cores), vrr 470ba4f"
+# Expected errors measured by `python benchmarks/accuracy.py` (MEASURED_BY below; its report is
+# docs/accuracy.md, whose "Quality presets" table puts each rerun's numbers beside these). The
+# errors are deterministic and reproduce exactly on a rerun; the times vary by ~10 % between
+# runs on the shared machine. Rerun and update these constants when the engine changes.
+MEASURED_BY = ("benchmarks/accuracy.py, run 2026-12-13 14:28 UTC on an Intel Xeon (2 cores), "
+               "vrr 959abef")
 
 PRESETS: dict[str, Preset] = {
     "draft": Preset(
@@ -97,12 +100,12 @@ PRESETS: dict[str, Preset] = {
     "standard": Preset(
         "standard", step_d=1 / 4, crop_energy=0.999, wavelengths_per_channel=3,
         precision="single", psnr_db=42.91, worst_psnr_db=38.06, edge_rmse=0.0182,
-        delta_e2000=0.75, relative_time=0.15,
+        delta_e2000=0.75, relative_time=0.16,
         summary="three wavelengths per channel, 1/4 D slices: close to the spectral render"),
     "high": Preset(
         "high", step_d=1 / 16, crop_energy=0.999, wavelengths_per_channel="spectral",
         precision="single", psnr_db=43.13, worst_psnr_db=38.46, edge_rmse=0.0178,
-        delta_e2000=0.60, relative_time=1.7,
+        delta_e2000=0.60, relative_time=1.8,
         summary="full spectrum (31 wavelengths), 1/16 D slices: the most accurate on the front"),
 }
 
