@@ -624,7 +624,7 @@ def plot(agg, front, baseline, path: Path, title: str, magg=None):
         if magg:
             # Other methods: far below the grid's accuracy; drawn at the edge, value written.
             lo, hi = ax.get_ylim()
-            for m, r in magg.items():
+            for i, (m, r) in enumerate(magg.items()):
                 v = r[key]
                 below, above = v < lo, v > hi
                 y = lo if below else hi if above else v
@@ -632,8 +632,8 @@ def plot(agg, front, baseline, path: Path, title: str, magg=None):
                            clip_on=False)
                 text = f"{m} ({v:.1f} dB)" if key == "psnr" else f"{m} (ΔE₀₀ {v:.2f})"
                 ax.annotate(text + (" ↓" if below else " ↑" if above else ""), (r["time"], y),
-                            fontsize=7, xytext=(5, 6 if below else -10 if above else 4),
-                            textcoords="offset points")
+                            fontsize=7, textcoords="offset points",
+                            xytext=(5, 6 + 11 * i if below else -10 - 11 * i if above else 4))
             ax.set_ylim(lo, hi)
         ax.set_xscale("log")
         ax.set_xlabel("time summed over the 4 scenes, s (PSF kernels + compositing; log)")
