@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from . import color
-from .errors import VrrInputError
+from .errors import VrrInputError, check_number
 from .scene import Scene, _check_colour, _pitch_from_fov
 
 #: Value of the ``format`` entry of a saved layered scene.
@@ -316,14 +316,7 @@ class LayeredScene:
 
 
 def _positive_pitch(value) -> float:
-    try:
-        pitch = float(value)
-    except (TypeError, ValueError):
-        pitch = float("nan")
-    if not (math.isfinite(pitch) and pitch > 0):
-        raise VrrInputError(f"`pixel_pitch_rad` must be a positive number of radians; "
-                            f"got {value!r}")
-    return pitch
+    return check_number(value, "pixel_pitch_rad", "radians")
 
 
 def _check_order(layers) -> None:

@@ -63,7 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ndtr
 
-from .errors import VrrInputError
+from .errors import VrrInputError, check_number
 from .eye import Eye
 from .psf import ARCMIN, TAIL_MARGIN, TruncationWarning, psf_from_coefficients, required_size
 
@@ -114,17 +114,7 @@ class Rays:
     weight: np.ndarray
 
 
-def _real(value, name: str, unit: str, *, positive=True, allow_inf=False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    ok = (v > 0 if positive else v >= 0) and (allow_inf or math.isfinite(v))
-    if not ok:
-        inf = " or inf" if allow_inf else ""
-        sign = "positive" if positive else "non-negative"
-        raise VrrInputError(f"`{name}` must be a {sign} number of {unit}{inf}; got {value!r}")
-    return v
+_real = check_number  # the shared check (vrr.errors), under the name this module uses
 
 
 def _defocus_value(defocus_d) -> float:

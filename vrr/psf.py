@@ -37,7 +37,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.fft as sfft
 
-from .errors import SamplingError, VrrInputError
+from .errors import SamplingError, VrrInputError, check_number
 from .zernike import wavefront, wavefront_grid
 
 #: Radians per arcminute.
@@ -66,13 +66,6 @@ PRECISIONS = {"double": np.complex128, "single": np.complex64}
 
 class TruncationWarning(UserWarning):
     """The PSF window holds less than 99 % of the PSF's energy."""
-
-
-def _check_positive(name, value, unit):
-    v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise VrrInputError(f"`{name}` must be a positive, finite number of {unit}; got {value}")
-    return v
 
 
 @lru_cache(maxsize=48)
@@ -264,9 +257,9 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     c = np.ascontiguousarray(coefficients_um, dtype=float).ravel()
     if not np.all(np.isfinite(c)):
         raise VrrInputError("`coefficients_um` must be finite numbers (µm); got NaN or inf")
-    pupil_mm = _check_positive("pupil_mm", pupil_mm, "mm")
-    wavelength_nm = _check_positive("wavelength_nm", wavelength_nm, "nm")
-    pixel_arcmin = _check_positive("pixel_arcmin", pixel_arcmin, "arcmin")
+    pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
+    wavelength_nm = check_number(wavelength_nm, "wavelength_nm", "nm")
+    pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
     if int(size) != size or size < 1:
         raise VrrInputError(f"`size` must be a positive whole number of pixels; got {size}")
     size = int(size)

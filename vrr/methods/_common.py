@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..errors import VrrInputError
+from ..errors import VrrInputError, check_number
 from ..layers import LayeredScene
 from ..optics import Optics
 from ..scene import Scene
@@ -39,14 +37,7 @@ def step_option(step_d, optics: Optics, pitch: float) -> float:
     """The defocus bin width, D: ``step_d`` checked, or the optics' default at this pitch."""
     if step_d is None:
         return optics.default_step_d(pitch)
-    try:
-        s = float(step_d)
-    except (TypeError, ValueError):
-        s = float("nan")
-    if not (math.isfinite(s) and s > 0):
-        raise VrrInputError(f"`step_d` must be a positive number of diopters or None; got "
-                            f"{step_d!r}")
-    return s
+    return check_number(step_d, "step_d", "diopters (or None)")
 
 
 def fraction_option(value, name: str) -> float:
