@@ -240,8 +240,9 @@ def _cmd_simulate(args):
     return 0
 
 
-def _simulation_optics(args):
-    """The Eye (for the fast eye path) or a vrr.optics object, from the simulate options."""
+def _simulation_optics(args, *, fast_eye=True):
+    """A vrr.optics object from the simulate options; with ``fast_eye``, the bare Eye when the
+    eye's slices method runs (simulate's own path)."""
     if args.optics == "thinlens":
         from .optics import ThinLens
 
@@ -270,7 +271,7 @@ def _simulation_optics(args):
                             "--accommodation-d A")
     eye = _load_eye(args, args.eye)
     _check_pupil(eye, args.pupil_mm, args.eye)
-    if args.method == "slices":
+    if fast_eye and args.method == "slices":
         return eye
     from .optics import EyeOptics
 
@@ -366,7 +367,6 @@ def _cmd_compare(args):
     from ._files import check_output
     from .compare import compare, figure
     from .methods import METHODS
-    from .optics import EyeOptics
     from .scene import load_scene
 
     inputs = [p for p in (args.scene, args.depth, args.disparity, args.eye)
@@ -382,14 +382,7 @@ def _cmd_compare(args):
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
-    args.method = "compare"
-    optics = _simulation_optics(args)
-    if not hasattr(optics, "kernel"):  # an Eye: wrap it as optics
-        optics = EyeOptics(optics, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
-                           accommodation_d=args.accommodation_d, age_years=args.age,
-                           accommodation_max_d=args.accommodation_max_d,
-                           monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                           keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce)
+    optics = _simulation_optics(args, fast_eye=False)
     explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
     result = compare(scene, optics, methods=names, reference=not args.no_reference,
                      n_pupil=args.n_pupil, explain=explain)

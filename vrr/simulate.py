@@ -201,17 +201,16 @@ class _KernelBank:
         self.wavelengths = wavelengths_nm
         self.cache: dict[float, np.ndarray] = {}
         self.sizes: dict[float, int] = {}
+        self._ends = [(w, eye.coefficients_for(pupil_mm, wavelength_nm=w, lca=lca,
+                                               keep_tilt=keep_tilt))
+                      for w in (wavelengths_nm.min(), wavelengths_nm.max())]
 
     def _size(self, d):
+        # |ΔD + chromatic defocus| is largest at an end of the spectrum: size for both ends.
         kw = self.kw
-        sizes = []
-        for w in (self.wavelengths.min(), self.wavelengths.max()):
-            c = self.eye.coefficients_for(kw["pupil_mm"], wavelength_nm=w, lca=kw["lca"],
-                                          keep_tilt=kw["keep_tilt"])
-            sizes.append(required_size(c, pupil_mm=kw["pupil_mm"], wavelength_nm=w,
-                                       pixel_arcmin=kw["pixel_arcmin"], defocus_d=d,
-                                       margin=TAIL_MARGIN))
-        return max(sizes)
+        return max(required_size(c, pupil_mm=kw["pupil_mm"], wavelength_nm=w,
+                                 pixel_arcmin=kw["pixel_arcmin"], defocus_d=d,
+                                 margin=TAIL_MARGIN) for w, c in self._ends)
 
     def kernels(self, d):
         key = round(float(d), 9)
