@@ -172,6 +172,17 @@ def test_window_is_zero_outside():
                                   [[0, 0, 0], [1, 0, 0], [1, 0, 0]])
 
 
+@pytest.mark.parametrize("n, shape", [(1, (4, 6)), (3, (5, 7)), (7, (7, 9)), (17, (40, 64))])
+def test_kernel_spectrum_is_the_rfft2_of_the_kernel_centred_on_the_origin(n, shape):
+    rng = np.random.default_rng(n)
+    kernels = rng.random((2, n, n)).astype(np.float32)
+    for k, spec in zip(kernels, vrr.blur.kernel_spectrum(kernels, shape), strict=True):
+        grid = np.zeros(shape)
+        grid[:n, :n] = k
+        expected = np.fft.rfft2(np.roll(grid, (-(n // 2), -(n // 2)), axis=(0, 1)))
+        np.testing.assert_allclose(spec, expected, atol=2e-6 * n * n)
+
+
 def test_spectrum_cache_is_keyed_by_content_and_grid():
     cache = SpectrumCache()
     k = gaussian(2.0)
@@ -449,6 +460,23 @@ def test_depth_ramp_across_rows_changes_contrast_smoothly():
     assert np.abs(np.diff(out, axis=1)).max() <= np.abs(np.diff(texture)).max()
 
 
+def test_layers_blurred_side_by_side_give_the_sequential_result_exactly():
+    """Layers are blurred on several cores and composited in order: the same numbers as one core."""
+    rng = np.random.default_rng(31)
+    defocus = np.full((70, 90), 2.0)
+    for depth in (1.5, 0.5, -0.25, -1.0):
+        r, c = rng.integers(0, 50, 2)
+        defocus[r:r + 25, c:c + 30] = depth
+    rgb = smooth_texture((70, 90), rng)
+
+    def kernel(d, c):
+        return gaussian(0.4 + 2 * abs(d) * (1 + 0.2 * c))
+
+    one = render_slices(rgb, defocus, kernel, workers=None)
+    np.testing.assert_array_equal(render_slices(rgb, defocus, kernel, workers=-1), one)
+    np.testing.assert_array_equal(render_slices(rgb, defocus, kernel, workers=2), one)
+
+
 def test_depth_order_ascending_mirrors_descending():
     rng = np.random.default_rng(9)
     rgb = rng.random((24, 30, 3)).astype(np.float32)
@@ -512,7 +540,9 @@ def test_one_pixel_kernels_are_not_fft_d(fft_calls):
     render_slices(rgb, defocus, lambda d, c: IDENTITY)
     assert fft_calls == []
     render_slices(rgb, defocus, lambda d, c: IDENTITY if d == 0 else disc(2), shared_kernel=True)
-    assert len(fft_calls) == 1  # only the blurred slice
+    # only the blurred slice: its colour and weight, then its occluding coverage, on one grid
+    assert [shape[:-2] for shape, _ in fft_calls] == [(4,), ()]
+    assert len({grid for _, grid in fft_calls}) == 1
 
 
 def test_only_the_blurred_channels_are_fft_d(fft_calls):
@@ -533,7 +563,7 @@ def test_blur_is_limited_to_the_slice_box(fft_calls):
     defocus = np.zeros((200, 300))
     defocus[90:110, 140:160] = -1.0
     render_slices(rgb, defocus, lambda d, c: disc(5) if d else IDENTITY, shared_kernel=True)
-    ((_, grid),) = fft_calls
+    (grid,) = {grid for _, grid in fft_calls}  # colour and weight, then occluding coverage
     assert grid[0] <= scipy.fft.next_fast_len(20 + 3 * 5, real=True) + 2 * 5
     assert grid[0] * grid[1] < 200 * 300 / 20
 

@@ -121,16 +121,33 @@ def image_spectrum(image, shape, *, workers=None) -> np.ndarray:
 
 
 def kernel_spectrum(kernel, shape, *, workers=None) -> np.ndarray:
-    """``rfft2`` of a kernel placed on a ``shape`` periodic grid with its centre at (0, 0)."""
+    """``rfft2`` of a kernel placed on a ``shape`` periodic grid with its centre at (0, 0).
+
+    ``kernel`` may be a stack (..., n, n) of kernels of one size: one spectrum each. The kernel
+    occupies n of the grid's rows, so only those are transformed along the rows; the columns
+    are then transformed with the kernel at the grid's origin, and the centring (a shift of
+    −n//2 on both axes) is a phase ramp. That costs about half a full 2-D transform of the grid.
+    """
     k = np.asarray(kernel, dtype=np.float32)
-    n = k.shape[0]
+    n = k.shape[-1]
     r = n // 2
+    if k.ndim < 2 or k.shape[-2] != n:
+        raise VrrInputError(f"`kernel` must be square (..., n, n); got shape {k.shape}")
     if n > shape[0] or n > shape[1]:
         raise VrrInputError(f"`kernel` ({n}×{n}) is larger than the FFT grid {shape}")
-    grid = np.zeros(tuple(shape), dtype=np.float32)
-    grid[:n, :n] = k
-    grid = np.roll(grid, (-r, -r), axis=(0, 1))
-    return scipy.fft.rfft2(grid, workers=workers)
+    rows, cols = int(shape[0]), int(shape[1])
+    spec = scipy.fft.rfft(k, n=cols, axis=-1, workers=workers)
+    spec *= _phase_ramp(cols, r, cols // 2 + 1)
+    spec = scipy.fft.fft(spec, n=rows, axis=-2, workers=workers)
+    spec *= _phase_ramp(rows, r, rows)[:, None]
+    return spec
+
+
+def _phase_ramp(length: int, shift: int, count: int) -> np.ndarray:
+    """``exp(2πi·f·shift/length)`` for frequency indices f = 0..count−1, complex64: the spectrum
+    of a shift by −``shift`` samples on a periodic grid of ``length``."""
+    f = np.arange(count, dtype=np.float64)
+    return np.exp(2j * np.pi * ((f * shift) % length) / length).astype(np.complex64)
 
 
 def spectrum_to_image(spectrum, shape, *, out_start=(0, 0), out_shape, workers=None) -> np.ndarray:

@@ -111,8 +111,11 @@ Memory
 
 from __future__ import annotations
 
+import os
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,6 +143,7 @@ class _Layer:
     out: tuple[int, int, int, int]   # working box grown by the radius: where the blur lands
     pads: tuple[int, int, int, int]  # edge replication on frame sides: top, bottom, left, right
     occludes: bool = False           # some slice lies farther than it by more than the gap
+    mean_kernel: np.ndarray | None = None  # the channels' kernels averaged (occluding coverage)
     fft_shape: tuple[int, int] | None = None
     fft_bytes: int = 0
 
@@ -247,41 +251,93 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     for layer in layers[::-1]:  # near to far: later (farther) slices overwrite
         farthest[layer.slice.rows, layer.slice.cols] = sign * layer.slice.index
 
-    colour = np.ascontiguousarray(np.moveaxis(image, -1, 0))  # (C, H, W): planes contiguous
+    # Accumulators, channel planes first. Weights and occluder coverage are per channel (each
+    # channel's kernel spreads them differently) unless one kernel serves every channel; the
+    # occluding coverage of surfaces is blurred with the channels' mean kernel (it only decides
+    # what a surface hides, and a white world stays white whatever it is).
     cover_planes = 1 if shared_kernel else channels
-    total = np.zeros_like(colour)                          # Σ V·B(a·c)
+    total = np.zeros((channels, height, width), np.float32)        # Σ V·B(a·c)
     weight = np.zeros((cover_planes, height, width), np.float32)   # Σ V·B(a)
-    summed = np.zeros((cover_planes, height, width), np.float32)    # Σ B(weight) of occluders
-    surface = np.zeros((cover_planes, height, width), np.float32)   # max B(occluding coverage)
+    summed = np.zeros((cover_planes, height, width), np.float32)   # Σ B(weight) of occluders
+    surface = np.zeros((height, width), np.float32)                # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
-    cache = blur.SpectrumCache()
-    for done, layer in enumerate(layers[::-1], start=1):  # near to far
+
+    def blurred(layer):  # a layer's share of the work, independent of every other layer's
         here = sign * layer.slice.index
-        while pending and here - pending[0][0] > gap_steps:
-            _, (r0, r1, c0, c1), cover, occluding = pending.popleft()
-            summed[:, r0:r1, c0:c1] += cover
-            np.maximum(surface[:, r0:r1, c0:c1], occluding, out=surface[:, r0:r1, c0:c1])
-        planes = _layer_planes(layer, colour, farthest, here, gap_steps)
-        blurred_colour, covers = _blur_layer(layer, planes, channels, shared_kernel, workers,
-                                             cache)
-        r0, r1, c0, c1 = layer.out
-        visible = np.maximum(summed[:, r0:r1, c0:c1], surface[:, r0:r1, c0:c1])
-        np.minimum(visible, 1.0, out=visible)
-        np.subtract(1.0, visible, out=visible)
-        total[:, r0:r1, c0:c1] += visible * blurred_colour
-        weight[:, r0:r1, c0:c1] += visible * covers[0]
-        if layer.occludes:
-            pending.append((here, layer.out, covers[0], covers[1]))
-        if progress is not None:
-            progress(done, len(layers))
+        planes = _layer_planes(layer, image, farthest, here, gap_steps)
+        parts = list(_blurred_planes(layer, planes, channels, shared_kernel, fft_workers))
+        occluding = (_blurred_occluding(layer, planes, channels, fft_workers) if layer.occludes
+                     else None)
+        return parts, occluding
+
+    threads, fft_workers = _threads(workers, len(layers))
+    order = layers[::-1]  # near to far
+    with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
+        # Layers are blurred `threads` at a time (each FFT on one core) and composited in order;
+        # at most `threads` + 1 are in flight, to bound the memory they hold.
+        ahead: deque = deque()
+        submitted = 0
+        for done, layer in enumerate(order, start=1):
+            if pool is None:
+                parts, occluding = blurred(layer)
+            else:
+                while submitted < len(order) and len(ahead) <= threads:
+                    ahead.append(pool.submit(blurred, order[submitted]))
+                    submitted += 1
+                parts, occluding = ahead.popleft().result()
+            here = sign * layer.slice.index
+            while pending and here - pending[0][0] > gap_steps:
+                _, (r0, r1, c0, c1), cover, occl = pending.popleft()
+                summed[:, r0:r1, c0:c1] += cover
+                np.maximum(surface[r0:r1, c0:c1], occl, out=surface[r0:r1, c0:c1])
+            r0, r1, c0, c1 = layer.out
+            box = (slice(r0, r1), slice(c0, c1))
+            keep = (np.empty((cover_planes, r1 - r0, c1 - c0), np.float32) if layer.occludes
+                    else None)
+            visible = None
+            for c, colour_c, cover in parts:
+                w = 0 if shared_kernel else c
+                if visible is None or not shared_kernel:
+                    visible = np.maximum(summed[(w,) + box], surface[box])
+                    np.minimum(visible, 1.0, out=visible)
+                    np.subtract(1.0, visible, out=visible)
+                colour_c *= visible
+                total[(c,) + box] += colour_c
+                if cover is not None:
+                    if keep is not None:
+                        keep[w] = cover
+                    cover *= visible
+                    weight[(w,) + box] += cover
+            del parts
+            if layer.occludes:
+                pending.append((here, layer.out, keep, occluding))
+            if progress is not None:
+                progress(done, len(layers))
+    del summed, surface, pending
     np.maximum(weight, np.float32(1e-12), out=weight)
     total /= weight
+    del weight
     # A convex combination of each channel's input values; clipping to their range removes only
     # FFT round-off (and an overshoot where a tiny weight divides it).
-    low = colour.min(axis=(1, 2), keepdims=True)
-    high = colour.max(axis=(1, 2), keepdims=True)
+    low = image.min(axis=(0, 1))[:, None, None]
+    high = image.max(axis=(0, 1))[:, None, None]
     np.clip(total, low, high, out=total)
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
+
+
+def _threads(workers, layers: int) -> tuple[int, int | None]:
+    """(threads blurring layers side by side, scipy.fft workers within each).
+
+    ``workers`` is scipy.fft's: None, one core (scipy's default); −1, all cores; n, n cores.
+    With several cores the layers are shared out, one core each: most slices are small, and on
+    a small grid one transform gains little from a second thread while two layers gain twice.
+    """
+    if workers is None:
+        return 1, None
+    cores = os.cpu_count() or 1
+    n = cores if int(workers) < 0 else int(workers)
+    n = max(1, min(n, cores, layers))
+    return (n, 1) if n > 1 else (1, workers)
 
 
 def _number(value) -> float:
@@ -328,8 +384,13 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
                 raise VrrInputError(f"{what} must sum to 1 (a normalised PSF); got {total:.6g}")
             sizes.append(np.shape(raw)[0])
         radius = max(k.shape[0] // 2 for k in kernels)
+        mean = np.zeros((2 * radius + 1,) * 2, np.float32)
+        for k in kernels:
+            r = radius - k.shape[0] // 2
+            mean[r:mean.shape[0] - r, r:mean.shape[0] - r] += k / len(kernels)
         layers.append(_Layer(slice=sl, kernels=kernels, sizes_in=sizes, radius=radius,
-                             work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0), pads=(0, 0, 0, 0)))
+                             work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0), pads=(0, 0, 0, 0),
+                             mean_kernel=mean))
 
     boxes = np.array([layer.slice.box for layer in layers], dtype=np.int64).reshape(-1, 4)
     radii = np.array([layer.radius for layer in layers], dtype=np.int64)
@@ -369,6 +430,7 @@ def _blurred_channels(layer: _Layer, channels: int, shared: bool) -> list[int]:
 
 
 def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
+    """FFT grid of a layer and the bytes its blur holds at once (:func:`_blurred_planes`)."""
     if layer.radius == 0:
         return
     wr0, wr1, wc0, wc1 = layer.work
@@ -376,13 +438,13 @@ def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
     in_shape = (wr1 - wr0 + top + bottom, wc1 - wc0 + left + right)
     start, shape = _out_window(layer)
     layer.fft_shape = blur.padded_shape(in_shape, layer.radius, out_start=start, out_shape=shape)
-    extra = layer.cover_planes
-    if shared:
-        layer.fft_bytes = blur.fft_buffer_bytes(layer.fft_shape, planes=channels + extra)
-    else:
-        n = len(_blurred_channels(layer, channels, shared))
-        layer.fft_bytes = blur.fft_buffer_bytes(layer.fft_shape, planes=n + extra, kernels=n,
-                                                outputs=n * (1 + extra))
+    n = len(_blurred_channels(layer, channels, shared))
+    # Spectra of the blurred channels and the weight, held through the layer; per channel one
+    # kernel spectrum, two products and their inverse transforms at a time.
+    real = 4 * layer.fft_shape[0] * layer.fft_shape[1]
+    half = 8 * layer.fft_shape[0] * (layer.fft_shape[1] // 2 + 1)
+    planes = 4 * in_shape[0] * in_shape[1] * (channels + layer.cover_planes)
+    layer.fft_bytes = planes + (n + 1) * half + 3 * half + 2 * real
 
 
 def _out_window(layer: _Layer):
@@ -393,108 +455,163 @@ def _out_window(layer: _Layer):
     return (or0 - wr0 + top, oc0 - wc0 + left), (or1 - or0, oc1 - oc0)
 
 
-def _layer_planes(layer: _Layer, colour: np.ndarray, farthest: np.ndarray, here: int,
+def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: int,
                   gap_steps: float) -> np.ndarray:
     """Premultiplied colour, weight and (for an occluder) occluding coverage over the working box.
 
-    Returns (C + 1, h, w) or (C + 2, h, w). Where the slice is hidden behind an occluder (a pixel
-    whose farthest slice is nearer than this one by more than the gap) colour and weight are
-    filled from the nearest pixel where it is not. The occluding coverage is the weight, but 1
-    where this is the slice nearest the pixel's defocus, and continued (1 or 0, from the nearest
-    pixel at this slice's depth or farther) behind nearer slices within the gap: a surface
-    occludes what is far behind it as a whole, even where its nearer, more blurred parts let
-    light through on their own. The nearest pixels are sought over the working box grown once
-    more by its margin, so that the box's edge does not decide them.
+    Returns (C + 1, h, w) or (C + 2, h, w), edge-padded by ``layer.pads``. Where the slice is
+    hidden behind an occluder (a pixel whose farthest slice is nearer than this one by more than
+    the gap) colour and weight are filled from the nearest pixel where it is not. The occluding
+    coverage is the weight, but 1 where this is the slice nearest the pixel's defocus, and
+    continued (1 or 0, from the nearest pixel at this slice's depth or farther) behind nearer
+    slices within the gap: a surface occludes what is far behind it as a whole, even where its
+    nearer, more blurred parts let light through on their own. The nearest pixels are sought
+    over the working box grown once more by its margin, so that the box's edge does not decide
+    them.
     """
     r0, r1, c0, c1 = layer.work
-    channels = colour.shape[0]
+    channels = image.shape[2]
     height, width = farthest.shape
     planes = np.empty((channels + layer.cover_planes, r1 - r0, c1 - c0), dtype=np.float32)
     behind = here - farthest[r0:r1, c0:c1]  # > 0: the pixel lies wholly nearer than this slice
     hidden = behind > gap_steps
     nearer = behind > 0
     within = nearer & ~hidden
+    del nearer
     if hidden.any() or (layer.occludes and within.any()):
         # The search box, and the working box's place in it.
-        e0, e1, f0, f1 = _grow(layer.work, layer.margin, (height, width))
-        inner = (slice(None), slice(r0 - e0, r1 - e0), slice(c0 - f0, c1 - f0))
-        behind_e = here - farthest[e0:e1, f0:f1]
-        weight_e = layer.slice.weight_map((e0, e1, f0, f1))
+        search = _grow(layer.work, layer.margin, (height, width))
+        behind_e = here - farthest[search[0]:search[1], search[2]:search[3]]
+        weight_e = layer.slice.weight_map(search)
     if hidden.any():
-        content = np.empty((channels + 1,) + weight_e.shape, dtype=np.float32)
-        np.multiply(colour[:, e0:e1, f0:f1], weight_e, out=content[:channels])
-        content[channels] = weight_e
-        planes[:channels + 1] = _nearest_fill(content, behind_e > gap_steps)[inner]
+        planes[:channels + 1] = _nearest_fill(
+            lambda box: _premultiplied(image, weight_e, search, box), behind_e > gap_steps,
+            search, layer.work, layer.margin)
     else:
         planes[channels] = layer.slice.weight_map(layer.work)
-        np.multiply(colour[:, r0:r1, c0:c1], planes[channels], out=planes[:channels])
+        np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels],
+                    out=planes[:channels])
     if layer.occludes:
         occluding = planes[channels + 1]
         occluding[...] = planes[channels]
         # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
         occluding[planes[channels] >= 0.5] = 1.0
         if within.any():
-            present = (weight_e > 0).astype(np.float32)[None]
-            continued = _nearest_fill(present, behind_e > 0)[inner][0]
+            def present(box):
+                e0, e1, f0, f1 = (box[0] - search[0], box[1] - search[0], box[2] - search[2],
+                                  box[3] - search[2])
+                return (weight_e[None, e0:e1, f0:f1] > 0).astype(np.float32)
+
+            continued = _nearest_fill(present, behind_e > 0, search, layer.work, layer.margin,
+                                      where=within)[0]
             occluding[within] = continued[within]
-    return planes
-
-
-def _nearest_fill(planes: np.ndarray, hidden: np.ndarray) -> np.ndarray:
-    """Planes (P, h, w) with each ``hidden`` pixel given the values of the nearest other pixel."""
-    rows, cols = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-    source = rows.astype(np.intp) * hidden.shape[1] + cols  # itself where not hidden
-    filled = np.take(planes.reshape(planes.shape[0], -1), source.ravel(), axis=1)
-    return filled.reshape(planes.shape)
-
-
-def _blur_layer(layer: _Layer, planes: np.ndarray, channels: int, shared: bool, workers, cache):
-    """Blurred planes over ``layer.out``: colour (C, oh, ow) and coverages (K, 1 or C, oh, ow).
-
-    The first C planes are colour channels, each blurred with its channel's kernel; each of the
-    K coverage-like planes after them is blurred with every channel's kernel (or the shared one).
-    """
-    extra = planes.shape[0] - channels
-    if layer.radius == 0:  # every kernel is 1×1 (sum 1): no blur, no FFT; out == work
-        return planes[:channels], planes[channels:, None]
     top, bottom, left, right = layer.pads
     if top or bottom or left or right:
         planes = np.pad(planes, ((0, 0), (top, bottom), (left, right)), mode="edge")
-    start, out_shape = _out_window(layer)
-    shape = layer.fft_shape
-    if shared:
-        spec = blur.image_spectrum(planes, shape, workers=workers)
-        spec *= cache.spectrum(layer.kernels[0], shape, workers=workers)
-        out = blur.spectrum_to_image(spec, shape, out_start=start, out_shape=out_shape,
-                                     workers=workers)
-        return out[:channels], np.clip(out[channels:, None], 0.0, 1.0)
+    return planes
 
-    sharp = [c for c in range(channels) if layer.kernels[c].shape[0] == 1]
-    soft = [c for c in range(channels) if layer.kernels[c].shape[0] > 1]
-    covers = list(range(channels, channels + extra))
-    spec = blur.image_spectrum(planes[soft + covers], shape, workers=workers)
-    n = len(soft)
-    products = np.empty((n * (1 + extra),) + spec.shape[1:], dtype=spec.dtype)
+
+def _premultiplied(image, weight_e, search, box) -> np.ndarray:
+    """(C + 1, h, w) premultiplied colour and weight over ``box`` (frame coordinates), from the
+    weight map ``weight_e`` of the search box ``search``."""
+    e0, e1, f0, f1 = box[0] - search[0], box[1] - search[0], box[2] - search[2], box[3] - search[2]
+    w = weight_e[e0:e1, f0:f1]
+    out = np.empty((image.shape[2] + 1,) + w.shape, dtype=np.float32)
+    np.multiply(np.moveaxis(image[box[0]:box[1], box[2]:box[3]], -1, 0), w,
+                out=out[:image.shape[2]])
+    out[-1] = w
+    return out
+
+
+def _nearest_fill(values: Callable, hidden_e: np.ndarray, search, work, margin: int, *,
+                  where: np.ndarray | None = None) -> np.ndarray:
+    """Planes over ``work`` with each hidden pixel given the values of the nearest other pixel.
+
+    ``values(box)`` gives the planes (P, h, w) over a box in frame coordinates; ``hidden_e`` is
+    the hidden mask over the search box ``search`` (frame coordinates, containing ``work``).
+    The nearest pixels are found by a Euclidean distance transform over the hidden pixels of
+    the working box (or those of ``where``, over it) grown by ``margin`` within the search box:
+    what lies farther than the margin inside an occluder is never seen (the occluder's blurred
+    coverage is 1 there, for this slice and all behind it), so the transform need not reach
+    further, and over a small occluder in a large layer it costs a small part of the box.
+    """
+    r0, r1, c0, c1 = work
+    s0, _, t0, _ = search
+    hidden_w = hidden_e[r0 - s0:r1 - s0, c0 - t0:c1 - t0] if where is None else where
+    rows = np.flatnonzero(hidden_w.any(axis=1))
+    cols = np.flatnonzero(hidden_w.any(axis=0))
+    out = values(work)
+    if rows.size == 0:
+        return out
+    # Hidden pixels' bounding box in the working box, grown by the margin within the search box.
+    a0 = max(r0 + int(rows[0]) - margin, search[0])
+    a1 = min(r0 + int(rows[-1]) + 1 + margin, search[1])
+    b0 = max(c0 + int(cols[0]) - margin, search[2])
+    b1 = min(c0 + int(cols[-1]) + 1 + margin, search[3])
+    hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
+    if hidden.all():
+        return out  # nothing to take values from: left as they are (no slice content)
+    src = values((a0, a1, b0, b1))
+    ir, ic = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+    source = ir.astype(np.intp) * hidden.shape[1] + ic  # itself where not hidden
+    filled = np.take(src.reshape(src.shape[0], -1), source.ravel(), axis=1)
+    filled = filled.reshape(src.shape)
+    # Write back the part inside the working box.
+    g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
+    out[:, g0 - r0:g1 - r0, h0 - c0:h1 - c0] = filled[:, g0 - a0:g1 - a0, h0 - b0:h1 - b0]
+    return out
+
+
+def _blurred_planes(layer: _Layer, planes: np.ndarray, channels: int, shared: bool, workers):
+    """Yield ``(channel, blurred colour, blurred weight or None)`` over ``layer.out``.
+
+    ``planes`` are :func:`_layer_planes`' (edge-padded). Each colour channel is blurred with its
+    kernel, and so is the weight (once when ``shared``: the weight comes with channel 0 and None
+    after). The spectra of the colour channels and the weight are taken in one transform; the
+    inverse transforms go one channel at a time, so that only two of them are held at once.
+    Blurred weights are clipped to [0, 1] (FFT round-off).
+    """
+    start, out_shape = _out_window(layer)
+    if layer.radius == 0:  # every kernel is 1×1 (sum 1): no blur, no FFT; out == work
+        for c in range(channels):
+            cover = planes[channels].copy() if c == 0 or not shared else None
+            yield c, planes[c].copy(), cover
+        return
+    shape = layer.fft_shape
+    soft = _blurred_channels(layer, channels, shared)
+    spec = blur.image_spectrum(planes[soft + [channels]], shape, workers=workers)
+    weight_spec = spec[len(soft)]
+    if shared:
+        kspec = blur.kernel_spectrum(layer.kernels[0], shape, workers=workers)
     for i, c in enumerate(soft):
-        kspec = cache.spectrum(layer.kernels[c], shape, workers=workers)
-        np.multiply(spec[i], kspec, out=products[i])
-        for e in range(extra):
-            np.multiply(spec[n + e], kspec, out=products[n * (1 + e) + i])
-    out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
-                                 workers=workers)
-    blurred_colour = np.empty((channels,) + out_shape, dtype=np.float32)
-    blurred_covers = np.empty((extra, channels) + out_shape, dtype=np.float32)
-    for i, c in enumerate(soft):
-        blurred_colour[c] = out[i]
-        for e in range(extra):
-            blurred_covers[e, c] = out[n * (1 + e) + i]
+        if not shared:
+            kspec = blur.kernel_spectrum(layer.kernels[c], shape, workers=workers)
+        with_weight = not shared or i == 0
+        products = np.empty((1 + with_weight,) + spec.shape[1:], dtype=spec.dtype)
+        np.multiply(spec[i], kspec, out=products[0])
+        if with_weight:
+            np.multiply(weight_spec, kspec, out=products[1])
+        out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
+                                     workers=workers)
+        cover = np.clip(out[1], 0.0, 1.0) if with_weight else None
+        yield c, np.array(out[0]), cover
+        del products, out
+    sharp = [c for c in range(channels) if c not in soft]
     if sharp:  # 1×1 kernels in some channels: those pass through, unblurred
-        window = blur.window(planes[sharp + covers], start, out_shape)
-        blurred_colour[sharp] = window[:len(sharp)]
-        for e in range(extra):
-            blurred_covers[e, sharp] = window[len(sharp) + e]
-    np.clip(blurred_covers, 0.0, 1.0, out=blurred_covers)
-    return blurred_colour, blurred_covers
+        window = blur.window(planes[sharp + [channels]], start, out_shape)
+        for i, c in enumerate(sharp):
+            yield c, window[i], window[-1].copy()
+
+
+def _blurred_occluding(layer: _Layer, planes: np.ndarray, channels: int, workers) -> np.ndarray:
+    """The occluding coverage (the last plane) blurred with the channels' mean kernel, clipped."""
+    start, out_shape = _out_window(layer)
+    plane = planes[channels + 1]
+    if layer.radius == 0:
+        return plane.copy()
+    out = blur.fft_convolve(plane, layer.mean_kernel, out_start=start, out_shape=out_shape,
+                            workers=workers)
+    return np.clip(out, 0.0, 1.0, out=out)
 
 
 def _explain_lines(plan, layers, depth_order, energy, gap):
