@@ -69,6 +69,11 @@ class Counting:
         return self.fn(defocus_d, channel)
 
 
+def planes(shape) -> int:
+    """Planes in an image or stack of that shape."""
+    return int(np.prod(shape[:-2], dtype=int))
+
+
 @pytest.fixture
 def fft_calls(monkeypatch):
     """Counts forward real FFTs of image data (kernel spectra excluded)."""
@@ -540,8 +545,8 @@ def test_one_pixel_kernels_are_not_fft_d(fft_calls):
     render_slices(rgb, defocus, lambda d, c: IDENTITY)
     assert fft_calls == []
     render_slices(rgb, defocus, lambda d, c: IDENTITY if d == 0 else disc(2), shared_kernel=True)
-    # only the blurred slice: its colour and weight, then its occluding coverage, on one grid
-    assert [shape[:-2] for shape, _ in fft_calls] == [(4,), ()]
+    # only the blurred slice: its weight, three colours and occluding coverage, on one grid
+    assert sum(planes(shape) for shape, _ in fft_calls) == 5
     assert len({grid for _, grid in fft_calls}) == 1
 
 
@@ -552,7 +557,7 @@ def test_only_the_blurred_channels_are_fft_d(fft_calls):
         return IDENTITY if channel == 1 else disc(1 + channel)
 
     out = render_slices(rgb, np.zeros((12, 14)), kernel, crop_energy=1.0)
-    assert [shape[0] for shape, _ in fft_calls] == [3]  # red, blue, coverage
+    assert sum(planes(shape) for shape, _ in fft_calls) == 3  # red, blue, coverage
     np.testing.assert_array_equal(out[..., 1], rgb[..., 1])
     np.testing.assert_allclose(out[..., 2], edge_blur(rgb[..., 2], disc(3)), atol=1e-5)
 

@@ -134,7 +134,8 @@ KERNEL_SUM_TOLERANCE = 1e-3
 class _Layer:
     """One slice's share of the work: its kernels and boxes (frame coordinates, half-open)."""
 
-    slice: Slice
+    slice: Slice | None              # dropped once the layer's planes are made
+    index: int                       # the slice's k
     kernels: list[np.ndarray]        # cropped, float32, sum 1; one (shared) or one per channel
     sizes_in: list[int]              # the callback's kernel sizes, before cropping
     radius: int                      # largest half-width among the kernels
@@ -247,9 +248,13 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
 
     # Each pixel's farthest slice (in farness steps): slice m is hidden at a pixel whose farthest
     # slice is more than the gap nearer than m.
-    farthest = np.empty((height, width), dtype=np.int32)
+    farness = [sign * layer.slice.index for layer in layers]
+    small = max(abs(min(farness)), abs(max(farness))) < 2**15 - 1
+    farthest = np.empty((height, width), dtype=np.int16 if small else np.int32)
+    flat = farthest.reshape(-1)
     for layer in layers[::-1]:  # near to far: later (farther) slices overwrite
-        farthest[layer.slice.rows, layer.slice.cols] = sign * layer.slice.index
+        flat[layer.slice.pixels] = sign * layer.slice.index
+    del plan, far_to_near, flat  # each layer keeps its slice until its planes are made
 
     # Accumulators, channel planes first. Weights and occluder coverage are per channel (each
     # channel's kernel spreads them differently) unless one kernel serves every channel; the
@@ -262,30 +267,39 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     surface = np.zeros((height, width), np.float32)                # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
 
-    def blurred(layer):  # a layer's share of the work, independent of every other layer's
-        here = sign * layer.slice.index
+    def blurred(layer):  # a small layer's share of the work, independent of every other's
+        here = sign * layer.index
         planes = _layer_planes(layer, image, farthest, here, gap_steps)
-        parts = list(_blurred_planes(layer, planes, channels, shared_kernel, fft_workers))
-        occluding = (_blurred_occluding(layer, planes, channels, fft_workers) if layer.occludes
-                     else None)
+        layer.slice = None  # its pixels are not needed again: free them as the render goes
+        parts = list(_blurred_planes(layer, planes, channels, shared_kernel, 1))
+        occluding = _blurred_occluding(layer, planes, channels, 1) if layer.occludes else None
         return parts, occluding
 
-    threads, fft_workers = _threads(workers, len(layers))
+    # Small layers are blurred `threads` at a time, one core each, and composited in order; a
+    # layer that would hold more than its share of one frame's worth of memory is blurred alone,
+    # on every core, and composited channel by channel as its transforms come back.
+    threads = _threads(workers, len(layers))
     order = layers[::-1]  # near to far
+    share = 4 * height * width * channels / threads
+    alone = [threads == 1 or _layer_bytes(layer, channels, cover_planes) > share
+             for layer in order]
     with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
-        # Layers are blurred `threads` at a time (each FFT on one core) and composited in order;
-        # at most `threads` + 1 are in flight, to bound the memory they hold.
         ahead: deque = deque()
         submitted = 0
         for done, layer in enumerate(order, start=1):
-            if pool is None:
-                parts, occluding = blurred(layer)
+            here = sign * layer.index
+            planes = None
+            if alone[done - 1]:
+                submitted = done
+                planes = _layer_planes(layer, image, farthest, here, gap_steps)
+                layer.slice = None
+                parts = _blurred_planes(layer, planes, channels, shared_kernel, workers)
             else:
-                while submitted < len(order) and len(ahead) <= threads:
+                while (submitted < len(order) and len(ahead) <= threads
+                       and not alone[submitted]):
                     ahead.append(pool.submit(blurred, order[submitted]))
                     submitted += 1
                 parts, occluding = ahead.popleft().result()
-            here = sign * layer.slice.index
             while pending and here - pending[0][0] > gap_steps:
                 _, (r0, r1, c0, c1), cover, occl = pending.popleft()
                 summed[:, r0:r1, c0:c1] += cover
@@ -308,9 +322,14 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                         keep[w] = cover
                     cover *= visible
                     weight[(w,) + box] += cover
+                del colour_c, cover
             del parts
             if layer.occludes:
+                if planes is not None:
+                    occluding = _blurred_occluding(layer, planes, channels, workers)
                 pending.append((here, layer.out, keep, occluding))
+            del planes, keep
+            occluding = None
             if progress is not None:
                 progress(done, len(layers))
     del summed, surface, pending
@@ -325,19 +344,27 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
 
 
-def _threads(workers, layers: int) -> tuple[int, int | None]:
-    """(threads blurring layers side by side, scipy.fft workers within each).
+def _threads(workers, layers: int) -> int:
+    """Threads blurring small layers side by side (each with one scipy.fft worker).
 
     ``workers`` is scipy.fft's: None, one core (scipy's default); −1, all cores; n, n cores.
     With several cores the layers are shared out, one core each: most slices are small, and on
     a small grid one transform gains little from a second thread while two layers gain twice.
     """
     if workers is None:
-        return 1, None
+        return 1
     cores = os.cpu_count() or 1
     n = cores if int(workers) < 0 else int(workers)
-    n = max(1, min(n, cores, layers))
-    return (n, 1) if n > 1 else (1, workers)
+    return max(1, min(n, cores, layers))
+
+
+def _layer_bytes(layer: _Layer, channels: int, cover_planes: int) -> int:
+    """Bytes a layer blurred on its own thread holds: FFT buffers and its blurred planes."""
+    r0, r1, c0, c1 = layer.out
+    planes = channels + cover_planes + (1 if layer.occludes else 0)
+    work = (layer.work[1] - layer.work[0]) * (layer.work[3] - layer.work[2])
+    buffers = layer.fft_bytes if layer.fft_shape else 4 * work * (channels + layer.cover_planes)
+    return buffers + 4 * (r1 - r0) * (c1 - c0) * planes
 
 
 def _number(value) -> float:
@@ -388,9 +415,9 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
         for k in kernels:
             r = radius - k.shape[0] // 2
             mean[r:mean.shape[0] - r, r:mean.shape[0] - r] += k / len(kernels)
-        layers.append(_Layer(slice=sl, kernels=kernels, sizes_in=sizes, radius=radius,
-                             work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0), pads=(0, 0, 0, 0),
-                             mean_kernel=mean))
+        layers.append(_Layer(slice=sl, index=sl.index, kernels=kernels, sizes_in=sizes,
+                             radius=radius, work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0),
+                             pads=(0, 0, 0, 0), mean_kernel=mean))
 
     boxes = np.array([layer.slice.box for layer in layers], dtype=np.int64).reshape(-1, 4)
     radii = np.array([layer.radius for layer in layers], dtype=np.int64)
@@ -439,12 +466,12 @@ def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
     start, shape = _out_window(layer)
     layer.fft_shape = blur.padded_shape(in_shape, layer.radius, out_start=start, out_shape=shape)
     n = len(_blurred_channels(layer, channels, shared))
-    # Spectra of the blurred channels and the weight, held through the layer; per channel one
-    # kernel spectrum, two products and their inverse transforms at a time.
+    # The planes and the weight's spectrum, held through the layer; per blurred channel one
+    # kernel spectrum, two products and their two inverse transforms at a time.
     real = 4 * layer.fft_shape[0] * layer.fft_shape[1]
     half = 8 * layer.fft_shape[0] * (layer.fft_shape[1] // 2 + 1)
     planes = 4 * in_shape[0] * in_shape[1] * (channels + layer.cover_planes)
-    layer.fft_bytes = planes + (n + 1) * half + 3 * half + 2 * real
+    layer.fft_bytes = planes + half + (3 * half + 2 * real if n else 0)
 
 
 def _out_window(layer: _Layer):
@@ -472,7 +499,10 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     r0, r1, c0, c1 = layer.work
     channels = image.shape[2]
     height, width = farthest.shape
-    planes = np.empty((channels + layer.cover_planes, r1 - r0, c1 - c0), dtype=np.float32)
+    top, bottom, left, right = layer.pads
+    padded = np.empty((channels + layer.cover_planes, r1 - r0 + top + bottom,
+                       c1 - c0 + left + right), dtype=np.float32)
+    planes = padded[:, top:top + r1 - r0, left:left + c1 - c0]  # the working box in it
     behind = here - farthest[r0:r1, c0:c1]  # > 0: the pixel lies wholly nearer than this slice
     hidden = behind > gap_steps
     nearer = behind > 0
@@ -505,10 +535,13 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
             continued = _nearest_fill(present, behind_e > 0, search, layer.work, layer.margin,
                                       where=within)[0]
             occluding[within] = continued[within]
-    top, bottom, left, right = layer.pads
-    if top or bottom or left or right:
-        planes = np.pad(planes, ((0, 0), (top, bottom), (left, right)), mode="edge")
-    return planes
+    if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
+        rows = padded.shape[1]
+        padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]
+        padded[:, top:top + r1 - r0, padded.shape[2] - right:] = planes[:, :, -1:]
+        padded[:, :top] = padded[:, top:top + 1]
+        padded[:, rows - bottom:] = padded[:, rows - bottom - 1:rows - bottom]
+    return padded
 
 
 def _premultiplied(image, weight_e, search, box) -> np.ndarray:
@@ -567,8 +600,8 @@ def _blurred_planes(layer: _Layer, planes: np.ndarray, channels: int, shared: bo
 
     ``planes`` are :func:`_layer_planes`' (edge-padded). Each colour channel is blurred with its
     kernel, and so is the weight (once when ``shared``: the weight comes with channel 0 and None
-    after). The spectra of the colour channels and the weight are taken in one transform; the
-    inverse transforms go one channel at a time, so that only two of them are held at once.
+    after). The weight's spectrum is kept through the layer; each channel's spectrum, kernel
+    spectrum and inverse transforms are made in turn, so that few grids are held at once.
     Blurred weights are clipped to [0, 1] (FFT round-off).
     """
     start, out_shape = _out_window(layer)
@@ -579,23 +612,25 @@ def _blurred_planes(layer: _Layer, planes: np.ndarray, channels: int, shared: bo
         return
     shape = layer.fft_shape
     soft = _blurred_channels(layer, channels, shared)
-    spec = blur.image_spectrum(planes[soft + [channels]], shape, workers=workers)
-    weight_spec = spec[len(soft)]
+    weight_spec = blur.image_spectrum(planes[channels], shape, workers=workers)
     if shared:
         kspec = blur.kernel_spectrum(layer.kernels[0], shape, workers=workers)
     for i, c in enumerate(soft):
         if not shared:
             kspec = blur.kernel_spectrum(layer.kernels[c], shape, workers=workers)
         with_weight = not shared or i == 0
-        products = np.empty((1 + with_weight,) + spec.shape[1:], dtype=spec.dtype)
-        np.multiply(spec[i], kspec, out=products[0])
+        products = np.empty((1 + with_weight,) + weight_spec.shape, dtype=weight_spec.dtype)
+        products[0] = blur.image_spectrum(planes[c], shape, workers=workers)
+        products[0] *= kspec
         if with_weight:
             np.multiply(weight_spec, kspec, out=products[1])
         out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
                                      workers=workers)
+        del products
         cover = np.clip(out[1], 0.0, 1.0) if with_weight else None
-        yield c, np.array(out[0]), cover
-        del products, out
+        colour = np.array(out[0])
+        del out
+        yield c, colour, cover
     sharp = [c for c in range(channels) if c not in soft]
     if sharp:  # 1×1 kernels in some channels: those pass through, unblurred
         window = blur.window(planes[sharp + [channels]], start, out_shape)

@@ -13,8 +13,9 @@ A defocus within a few units of round-off of a slice centre (four machine epsilo
 dtype, relative) counts as on it, so ``0.3`` with ``step_d=0.1`` lands on slice 3 alone instead
 of leaving a 4·10⁻¹⁶ weight on slice 2.
 
-Storage is sparse: each active slice keeps the row, column and weight of its own pixels (at most
-two entries per pixel over the whole plan, whatever the number of slices) and its bounding box;
+Storage is sparse: each active slice keeps the flat index and weight of its own pixels (at most
+two entries per pixel over the whole plan, 8 bytes each, whatever the number of slices) and its
+bounding box; the plan is built a block of rows at a time, so it never holds more than that;
 :meth:`Slice.weight_map` makes a dense map of a box on demand. No H×W array per slice is ever held.
 """
 
@@ -52,19 +53,31 @@ class Slice:
         Pixels with a non-zero weight on this slice.
     box : tuple of int
         ``(row0, row1, col0, col1)``, half-open: the bounding box of those pixels.
-    rows, cols : ndarray of int32
-        Frame coordinates of those pixels (not in any particular order).
+    pixels : ndarray of int32 (int64 beyond 2³¹ pixels)
+        Flat (row-major) frame indices of those pixels, ascending.
     weight : ndarray of float32
         Their weights, in (0, 1].
+    width : int
+        Frame width, pixels (to turn flat indices into rows and columns).
     """
 
     index: int
     defocus_d: float
     pixel_count: int
     box: tuple[int, int, int, int]
-    rows: np.ndarray = field(repr=False)
-    cols: np.ndarray = field(repr=False)
+    pixels: np.ndarray = field(repr=False)
     weight: np.ndarray = field(repr=False)
+    width: int = field(repr=False)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Frame rows of the slice's pixels (computed on request)."""
+        return self.pixels // self.width
+
+    @property
+    def cols(self) -> np.ndarray:
+        """Frame columns of the slice's pixels (computed on request)."""
+        return self.pixels % self.width
 
     @property
     def box_shape(self) -> tuple[int, int]:
@@ -82,10 +95,14 @@ class Slice:
             raise VrrInputError(f"`box` must be (row0, row1, col0, col1) with row0 ≤ row1 and "
                                 f"col0 ≤ col1; got {box}")
         out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
-        rows, cols, weight = self.rows, self.cols, self.weight
-        if box is not None and not (r0 <= self.box[0] and self.box[1] <= r1
-                                    and c0 <= self.box[2] and self.box[3] <= c1):
-            inside = (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+        if r1 == r0 or c1 == c0:
+            return out
+        # The pixels of rows r0..r1 are a contiguous run of the ascending flat indices.
+        lo, hi = np.searchsorted(self.pixels, [r0 * self.width, r1 * self.width])
+        rows, cols = np.divmod(self.pixels[lo:hi], self.width)
+        weight = self.weight[lo:hi]
+        if not (c0 <= self.box[2] and self.box[3] <= c1):
+            inside = (cols >= c0) & (cols < c1)
             rows, cols, weight = rows[inside], cols[inside], weight[inside]
         out[rows - r0, cols - c0] = weight
         return out
@@ -160,50 +177,66 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
         raise VrrInputError(
             f"`defocus_d` must be finite; got {int((~finite).sum())} NaN/inf values (the first, "
             f"{d[r, c]}, at row {r}, column {c}); fill missing depth first")
+    del finite
     height, width = d.shape
     eps = np.finfo(d.dtype).eps if np.issubdtype(d.dtype, np.floating) else np.finfo(float).eps
-    t = d.astype(np.float64).ravel() / step
-    span = np.ceil(t.max()) - np.floor(t.min()) + 1
+    t_lo, t_hi = float(d.min()) / step, float(d.max()) / step
+    span = np.ceil(t_hi) - np.floor(t_lo) + 1
     if not np.isfinite(span) or span > MAX_SLICE_SPAN:
         raise VrrInputError(
             f"`defocus_d` spans {d.min():.6g} to {d.max():.6g} D, {span:.3g} slices of "
             f"`step_d` = {step:g} D, more than {MAX_SLICE_SPAN}; check the depth unit (metres) "
             f"and zero depths, or raise `step_d`")
-    nearest = np.rint(t)
-    t = np.where(np.abs(t - nearest) <= 4 * eps * np.maximum(1.0, np.abs(t)), nearest, t)
-    below = np.floor(t)
-    frac = t - below
-    below = below.astype(np.int64)
+    # Slice indices as small unsigned offsets from `base` (snapping may move a value by one):
+    # numpy's stable sort of 8- or 16-bit keys is a radix sort, linear in the pixel count.
+    base = int(np.floor(t_lo)) - 1
+    key_t = np.uint8 if span + 3 < 2**8 else np.uint16 if span + 3 < 2**16 else np.uint32
+    int_t = np.int32 if d.size < 2**31 else np.int64
 
-    # Two entries per pixel at most: (k, pixel, 1 − f) and, where f > 0, (k + 1, pixel, f).
-    # The keys are sorted as small unsigned offsets from the first slice: numpy's stable sort is
-    # then a radix sort, linear in the pixel count (7× faster than a comparison sort at 1 MP).
-    int_t = np.int32 if t.size < 2**31 else np.int64
-    pixel = np.arange(t.size, dtype=int_t)
-    upper = frac > 0
-    lowest = int(below.min())
-    offset = below - lowest
-    key_t = np.uint8 if span < 2**8 else np.uint16 if span < 2**16 else np.uint32
-    k_all = np.concatenate([offset, offset[upper] + 1]).astype(key_t)
-    p_all = np.concatenate([pixel, pixel[upper]])
-    w_all = np.concatenate([1.0 - frac, frac[upper]]).astype(np.float32)
-    order = np.argsort(k_all, kind="stable")
-    k_all, p_all, w_all = k_all[order], p_all[order], w_all[order]
-    rows, cols = np.divmod(p_all, int_t(width))
-    del p_all, order
+    # Rows are sliced a block at a time, so that the temporaries stay small whatever the frame;
+    # each block's entries go to their slices in pixel order, so a slice's pixels ascend.
+    pieces: dict[int, list] = {}
+    block_rows = max(1, 2**16 // width)
+    for r in range(0, height, block_rows):
+        t = d[r:r + block_rows].astype(np.float64).ravel() / step
+        nearest = np.rint(t)
+        snap = np.abs(t - nearest) <= 4 * eps * np.maximum(1.0, np.abs(t))
+        t[snap] = nearest[snap]
+        below = np.floor(t)
+        frac = t - below
+        offset = (below - base).astype(key_t)
+        upper = frac > 0
+        pixel = np.arange(r * width, r * width + t.size, dtype=int_t)
+        # Two entries per pixel at most: (k, pixel, 1 − f) and, where f > 0, (k + 1, pixel, f),
+        # in pixel order, so that the stable sort leaves each slice's pixels ascending.
+        keep = np.ones(2 * t.size, dtype=bool)
+        keep[1::2] = upper
+        keys = np.empty(2 * t.size, dtype=key_t)
+        keys[0::2], keys[1::2] = offset, offset + key_t(1)
+        wts = np.empty(2 * t.size, dtype=np.float32)
+        wts[0::2], wts[1::2] = 1.0 - frac, frac
+        keys, wts = keys[keep], wts[keep]
+        pix = np.repeat(pixel, 1 + upper)
+        order = np.argsort(keys, kind="stable")
+        keys, pix, wts = keys[order], pix[order], wts[order]
+        starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+        ends = np.r_[starts[1:], keys.size]
+        for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+            pieces.setdefault(int(keys[s]) + base, []).append((pix[s:e], wts[s:e]))
 
-    starts = np.flatnonzero(np.r_[True, k_all[1:] != k_all[:-1]])
-    ends = np.r_[starts[1:], k_all.size]
-    row0 = np.minimum.reduceat(rows, starts)
-    row1 = np.maximum.reduceat(rows, starts) + 1
-    col0 = np.minimum.reduceat(cols, starts)
-    col1 = np.maximum.reduceat(cols, starts) + 1
-    slices = tuple(
-        Slice(index=int(k_all[s]) + lowest, defocus_d=float((int(k_all[s]) + lowest) * step),
-              pixel_count=int(e - s),
-              box=(int(r0), int(r1), int(c0), int(c1)), rows=rows[s:e], cols=cols[s:e],
-              weight=w_all[s:e])
-        for s, e, r0, r1, c0, c1 in zip(starts, ends, row0, row1, col0, col1, strict=True))
+    slices = []
+    for k in sorted(pieces):
+        parts = pieces.pop(k)
+        pix = parts[0][0].copy() if len(parts) == 1 else np.concatenate([p for p, _ in parts])
+        wts = parts[0][1].copy() if len(parts) == 1 else np.concatenate([w for _, w in parts])
+        del parts
+        cols = pix % width
+        box = (int(pix[0] // width), int(pix[-1] // width) + 1, int(cols.min()),
+               int(cols.max()) + 1)
+        del cols
+        slices.append(Slice(index=k, defocus_d=float(k * step), pixel_count=int(pix.size),
+                            box=box, pixels=pix, weight=wts, width=width))
+    slices = tuple(slices)
     active = {sl.index for sl in slices}
     skipped = tuple(k for k in range(slices[0].index, slices[-1].index + 1) if k not in active)
     return SlicePlan(shape=(height, width), step_d=step, slices=slices, skipped=skipped)
