@@ -72,50 +72,74 @@ class TruncationWarning(UserWarning):
 def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
     """Samples of a disc of diameter ``pupil_mm`` at spacing ``dx_mm`` (origin on a sample).
 
-    Returns (h, rows, cols, x_mm, y_mm, amplitude, energy_scale) for the samples with non-zero
-    amplitude; ``rows``
-    and ``cols`` index an (2h + 1)² array with row 0 = +y and column 0 = −x. Edge samples carry the
-    fraction of their cell inside the disc (7 × 7 sub-samples), which keeps the edge round.
+    Returns (h, amplitude, energy_scale): ``amplitude`` is the dense (2h + 1)² array (row 0 = +y,
+    column 0 = −x, the origin at [h, h]; zero outside the disc). Edge samples carry the fraction of
+    their cell inside the disc (7 × 7 sub-samples), which keeps the edge round.
     """
     r = pupil_mm / 2.0
     h = int(math.ceil(r / dx_mm + 0.5)) + 1
-    idx = np.arange(-h, h + 1)
-    xs = idx * dx_mm
-    X, Y = np.meshgrid(xs, -xs)  # row 0 at +y
+    xs = np.arange(-h, h + 1) * dx_mm
+    X, Y = xs[None, :], -xs[:, None]  # row 0 at +y
     dist = np.hypot(X, Y)
     amp = (dist <= r).astype(float)
     edge = np.abs(dist - r) < 0.75 * dx_mm
     if np.any(edge):
         sub = (np.arange(7) - 3) / 7.0 * dx_mm
         sx, sy = np.meshgrid(sub, sub)
-        ex = X[edge][:, None] + sx.ravel()[None, :]
-        ey = Y[edge][:, None] + sy.ravel()[None, :]
-        amp[edge] = np.mean(np.hypot(ex, ey) <= r, axis=1)
-    rows, cols = np.nonzero(amp > 0)
-    x = X[rows, cols]
-    y = Y[rows, cols]
-    f = amp[rows, cols]
-    apod = np.ones_like(f) if sce_rho is None else 10.0 ** (-0.5 * sce_rho * (x * x + y * y))
-    a = f * apod
+        er, ec = np.nonzero(edge)
+        ex = xs[ec][:, None] + sx.ravel()[None, :]
+        ey = -xs[er][:, None] + sy.ravel()[None, :]
+        amp[er, ec] = np.mean(np.hypot(ex, ey) <= r, axis=1)
+    f = amp
+    if sce_rho is None:
+        a = f
+        energy_scale = float(np.sum(f) / np.sum(a * a))
+    else:
+        apod = 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y))
+        a = f * apod
+        energy_scale = float(np.sum(f * apod**2) / np.sum(a * a))
     # The grey edge carries the continuous pupil's field at low angles (Σ f·A), but only Σ f²A²
     # of its energy: the rest, the sharp edge's scatter, lies beyond the period. Totals are
     # therefore scaled to the continuous pupil's energy Σ f·A² (this makes the encircled energy
     # of the Airy pattern 83.78 % at any sampling, against ~84.6 % unscaled at 64 samples).
-    energy_scale = float(np.sum(f * apod**2) / np.sum(a * a))
-    for arr in (rows, cols, x, y, a):
-        arr.setflags(write=False)
-    return h, rows, cols, x, y, a, energy_scale
+    a.setflags(write=False)
+    return h, a, energy_scale
 
 
 @lru_cache(maxsize=48)
-def _wavefront_on_grid(coeff_key: bytes, pupil_mm: float, dx_mm: float, sce_rho):
+def _wavefront_on_grid(coeff_key: bytes, pupil_mm: float, dx_mm: float):
+    """W (µm) on the dense (2h + 1)² pupil grid of :func:`_pupil_grid` (the disc's box)."""
     c = np.frombuffer(coeff_key, dtype=float)
-    h, rows, cols, x, y, a, _ = _pupil_grid(pupil_mm, dx_mm, sce_rho)
+    h = int(math.ceil(pupil_mm / 2.0 / dx_mm + 0.5)) + 1
     t = np.arange(-h, h + 1) * dx_mm / (pupil_mm / 2.0)
     # separable evaluation (exact Chebyshev form): ~10× faster than mode by mode at order 10
-    W = wavefront_grid(c, t, -t)[rows, cols]
+    W = wavefront_grid(c, t, -t)
     W.setflags(write=False)
     return W
+
+
+def _pupil_field(coeff_key: bytes, pupil_mm, wavelength_nm, dx_mm, sce_rho, ctype):
+    """The pupil function A·exp(−2πi·W/λ) on the dense grid, without the added defocus.
+
+    Returns (h, field, energy_scale); ``field`` has dtype ``ctype``. Callers keep it for every
+    defocus at this wavelength and spacing: a defocus only multiplies it by an outer product
+    (:func:`_defocus_factor`), so the exponential over the whole disc is taken once.
+    """
+    h, amp, energy_scale = _pupil_grid(pupil_mm, dx_mm, sce_rho)
+    W = _wavefront_on_grid(coeff_key, pupil_mm, dx_mm)
+    field = amp * np.exp((-2j * np.pi / (wavelength_nm * 1e-3)) * W)
+    return h, field.astype(ctype, copy=False), energy_scale
+
+
+def _defocus_factor(defocus_d, wavelength_nm, dx_mm, h, ctype):
+    """exp(−2πi/λ · ΔD·x²/2) at the grid's coordinates x = k·dx, k = −h … h (one axis).
+
+    ΔD·(x² + y²)/2 µm is the defocus term c₂⁰ += ΔD·r²/(4√3), less its piston; it is separable,
+    so the 2-D factor is the outer product of this vector with itself (rows: y² = x² on the
+    symmetric grid).
+    """
+    x = np.arange(-h, h + 1) * dx_mm
+    return np.exp((-np.pi / (wavelength_nm * 1e-3) * defocus_d) * 1j * (x * x)).astype(ctype)
 
 
 @lru_cache(maxsize=64)
@@ -272,25 +296,10 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
         sce_rho = float(sce_rho)
         if not (math.isfinite(sce_rho) and sce_rho >= 0):
             raise VrrInputError(f"`sce_rho` must be ≥ 0 mm⁻²; got {sce_rho}")
-    dd = np.asarray(defocus_d, dtype=float)
-    if not np.all(np.isfinite(dd)):
-        raise VrrInputError(f"`defocus_d` must be finite diopters; got {defocus_d}")
-    flat = dd.ravel()
-    out = np.empty((flat.size, size, size))
-    energy = np.empty(flat.size)
-    key = c.tobytes()
-    for i, d in enumerate(flat):
-        L, dx, q, P, h = _plan(c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate,
-                               max_memory_bytes)
-        out[i], energy[i] = _one_psf(key, pupil_mm, wavelength_nm, size, float(d), sce_rho,
-                                     L, dx, q, P, h, integrate, workers,
-                                     PRECISIONS[precision])
-    low = energy < TRUNCATION_LIMIT
-    if np.any(low):
-        warnings.warn(
-            f"PSF window {size} × {pixel_arcmin:g}′ holds only {energy[low].min():.1%} of the "
-            "energy; the renormalised kernel is not the true PSF (use a larger size)",
-            TruncationWarning, stacklevel=2)
+    dd = _checked_defocus(defocus_d)
+    out, energy = _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, dd.ravel(), sce_rho,
+                             integrate, max_memory_bytes, workers, PRECISIONS[precision], {})
+    _warn_truncation(energy, size, pixel_arcmin, 2)
     if view == "patient":
         out = out[:, ::-1, :]
     out = np.ascontiguousarray(out.reshape(dd.shape + (size, size)))
@@ -299,58 +308,271 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     return out
 
 
-def _one_psf(key, pupil_mm, wavelength_nm, size, defocus_d, sce_rho, L, dx, q, P, h, integrate,
-             workers, ctype=np.complex128):
-    _, rows, cols, x, y, amp, energy_scale = _pupil_grid(pupil_mm, dx, sce_rho)
-    W = _wavefront_on_grid(key, pupil_mm, dx, sce_rho)
-    lam_um = wavelength_nm * 1e-3
-    # ΔD·(x² + y²)/2 µm is the defocus term c₂⁰ += ΔD·r²/(4√3), less its piston.
-    phase = (-2.0 * np.pi / lam_um) * (W + 0.5 * defocus_d * (x * x + y * y))
-    values = (amp * np.exp(1j * phase)).astype(ctype, copy=False)
+def _checked_defocus(defocus_d):
+    dd = np.asarray(defocus_d, dtype=float)
+    if not np.all(np.isfinite(dd)):
+        raise VrrInputError(f"`defocus_d` must be finite diopters; got {defocus_d}")
+    return dd
+
+
+def _warn_truncation(energy, size, pixel_arcmin, stacklevel):
+    low = energy < TRUNCATION_LIMIT
+    if np.any(low):
+        warnings.warn(
+            f"PSF window {size} × {pixel_arcmin:g}′ holds only {energy[low].min():.1%} of the "
+            "energy; the renormalised kernel is not the true PSF (use a larger size)",
+            TruncationWarning, stacklevel=stacklevel + 1)
+
+
+def _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, defoci, sce_rho, integrate,
+               max_memory_bytes, workers, ctype, fields):
+    """PSFs (n, size, size; ISETBio view) and energy fractions of one wavelength's coefficients.
+
+    ``fields`` maps a pupil spacing (mm) to its pupil function (:func:`_pupil_field`) and is
+    filled in: a caller that keeps it pays one exponential over the disc per spacing, not per
+    defocus (only the spacing changes with the period L, which grows with the blur).
+    """
+    key = c.tobytes()
+    out = np.empty((len(defoci), size, size))
+    energy = np.empty(len(defoci))
+    for i, d in enumerate(defoci):
+        d = float(d)
+        L, dx, q, P, h = _plan(c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate,
+                               max_memory_bytes)
+        if dx not in fields:
+            fields[dx] = _pupil_field(key, pupil_mm, wavelength_nm, dx, sce_rho, ctype)
+        h, field, scale = fields[dx]
+        factor = _defocus_factor(d, wavelength_nm, dx, h, ctype) if d != 0 else None
+        out[i], energy[i] = _psf_window(field, h, scale, factor, size, L, q, P, integrate,
+                                        workers, ctype)
+    return out, energy
+
+
+#: Pixel integration by two small matrix products with the fine grid's box kernel (size × P)
+#: instead of the OTF's transform (P²): the same linear map, so the same numbers to round-off.
+#: It pays while size·P² multiply-adds cost less than the P² log₂ P transform and its passes,
+#: i.e. below about this many output pixels per log₂ P (matrix 0.04 ms against 0.5 ms for
+#: the spectral route at 21 px, P = 300; even at 257 px, P = 1650; benchmarks/README.md).
+MATRIX_INTEGRATION_PER_LOG2 = 4.0
+
+
+@lru_cache(maxsize=32)
+def _box_matrix(P: int, L: int, size: int, dtype):
+    """Rows that box-average a P-periodic fine grid and sample it at the output pixel centres.
+
+    Row i, for pixel offset k = i − size//2, holds b[(s − q·k) mod P] (q = P/L fine samples per
+    pixel), where b is the fine grid's periodic kernel whose DFT is the pixel's sinc(f/L) at the
+    DFT frequencies f (the spectral route's multiplier, Nyquist bin included). So
+    ``B @ I @ B.T`` equals multiplying the spectrum of the intensity I by the sinc and sampling at
+    the pixel centres, exactly; one pixel's energy is the intensity's box integral in units where
+    the full period sums to (L/P)²·ΣI.
+    """
+    q = P // L
+    f = sfft.fftfreq(P, 1.0 / P)
+    b = sfft.ifft(np.sinc(f / L)).real  # real: the sinc is even (the Nyquist bin is its own pair)
+    k = np.arange(size) - size // 2
+    s = np.arange(P)
+    B = b[(s[None, :] - q * k[:, None]) % P].astype(dtype)
+    B.setflags(write=False)
+    return B
+
+
+def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, workers, ctype):
+    """The window (size², float64, sum 1) and its energy fraction for one pupil field.
+
+    ``field`` is the dense (2h + 1)² pupil function; ``factor`` the 1-D defocus factor
+    (:func:`_defocus_factor`) or None; L, q, P from :func:`_plan`.
+    """
+    values = field * factor[:, None] if factor is not None else field.astype(ctype)
+    if factor is not None:
+        values *= factor[None, :]
     mp = 2 * h + 1
     workers = -1 if workers is None else workers
     idx = np.arange(size) - size // 2
-    # The origin sample goes to index 0 (ifftshift convention), negative offsets wrap.
     if not integrate:
-        # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly)
-        # by summing the samples that share an index mod L (bincount: no wide buffer, no roll).
-        flat = ((rows - h) % P) * P + (cols - h) % P
-        folded = np.bincount(flat, weights=values.real, minlength=P * P).astype(ctype)
-        folded += 1j * np.bincount(flat, weights=values.imag, minlength=P * P)
-        U = sfft.fft2(folded.reshape(P, P), workers=workers, overwrite_x=True)
+        # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly):
+        # samples that share an index mod L are summed; the origin sample goes to index 0
+        # (ifftshift convention), negative offsets wrap.
+        n = -(-mp // P) * P
+        wide = np.zeros((n, n), dtype=ctype)
+        wide[:mp, :mp] = values
+        folded = wide.reshape(n // P, P, n // P, P).sum(axis=(0, 2))
+        folded = np.roll(folded, (-h, -h), axis=(0, 1))
+        U = sfft.fft2(folded, workers=workers, overwrite_x=True)
         period = U.real**2
         period += U.imag**2
         window = period[np.ix_(idx % P, idx % P)]
+        total = float(period.sum(dtype=np.float64)) * energy_scale
     else:
-        # Pruned 2-D FFT: only the mp pupil rows are transformed along x.
+        # Pruned 2-D FFT: only the mp pupil rows are transformed along x; the origin sample goes
+        # to index 0 (ifftshift convention), negative offsets wrap.
         part = np.zeros((mp, P), dtype=ctype)
-        part[rows, (cols - h) % P] = values
+        part[:, :h + 1] = values[:, h:]
+        part[:, P - h:] = values[:, :h]
+        rows = sfft.fft(part, axis=1, workers=workers, overwrite_x=True)
         full = np.zeros((P, P), dtype=ctype)
-        full[(np.arange(mp) - h) % P] = sfft.fft(part, axis=1, workers=workers)
+        full[:h + 1] = rows[h:]
+        full[P - h:] = rows[:h]
+        del part, rows
         U = sfft.fft(full, axis=0, workers=workers, overwrite_x=True)
-        del full, part
+        del full
         intensity = U.real**2
         intensity += U.imag**2
         del U
         # P ≥ 2·mp − 1 holds the whole OTF unaliased; the pixel box multiplies it by sinc(f/L).
-        # Sampling the box-averaged intensity at pixel centres (every q-th fine sample) folds the
-        # spectrum's rows by q; the columns are inverted at full length and then decimated.
-        spec = sfft.rfft2(intensity, workers=workers)
-        del intensity
-        f_r = sfft.fftfreq(P, 1.0 / P)
-        f_c = sfft.rfftfreq(P, 1.0 / P)
-        spec *= np.sinc(f_r / L).astype(spec.real.dtype)[:, None]
-        spec *= np.sinc(f_c / L).astype(spec.real.dtype)[None, :]
-        spec = spec.reshape(q, L, -1).sum(axis=0)
-        spec = sfft.ifft(spec, axis=0, workers=workers) * q
-        period = sfft.irfft(spec, n=P, axis=1, workers=workers)[:, ::q]
-        window = period[np.ix_(idx % L, idx % L)]
-    total = float(period.sum(dtype=np.float64)) * energy_scale
+        if size <= MATRIX_INTEGRATION_PER_LOG2 * math.log2(P):
+            B = _box_matrix(P, L, size, intensity.dtype)
+            window = (B @ intensity) @ B.T
+            total = float(intensity.sum(dtype=np.float64)) * (L / P) ** 2 * energy_scale
+        else:
+            # Sampling the box-averaged intensity at pixel centres (every q-th fine sample) folds
+            # the spectrum's rows by q; the columns are inverted at full length, then decimated.
+            spec = sfft.rfft2(intensity, workers=workers)
+            del intensity
+            f_r = sfft.fftfreq(P, 1.0 / P)
+            f_c = sfft.rfftfreq(P, 1.0 / P)
+            spec *= np.sinc(f_r / L).astype(spec.real.dtype)[:, None]
+            spec *= np.sinc(f_c / L).astype(spec.real.dtype)[None, :]
+            spec = spec.reshape(q, L, -1).sum(axis=0)
+            spec = sfft.ifft(spec, axis=0, workers=workers) * q
+            period = sfft.irfft(spec, n=P, axis=1, workers=workers)[:, ::q]
+            window = period[np.ix_(idx % L, idx % L)]
+            total = float(period.sum(dtype=np.float64)) * energy_scale
     window = np.clip(window.astype(np.float64), 0.0, None)
     s = window.sum()
     if not (s > 0 and np.isfinite(s)):
         raise RuntimeError("PSF computation produced no energy in the window")
     return window / s, float(s / total)
+
+
+#: Bytes of pupil functions a :class:`PsfBank` keeps between requests (least recently used
+#: dropped first). The simulation benchmark's 31 wavelengths × 5 periods take ~35 MiB.
+DEFAULT_FIELD_CACHE_BYTES = 64 * 2**20
+
+
+class PsfBank:
+    """PSFs of one eye at a fixed pupil, pixel pitch and wavelengths, for any defocus on request.
+
+    What does not depend on the defocus is prepared once: the coefficients at each wavelength
+    (the pupil is rescaled once; the wavelengths differ only in their chromatic c₂⁰), and, per
+    wavelength and pupil spacing, the pupil function A·exp(−2πi·W/λ) — a defocus only multiplies
+    it by a separable factor. So a request for another defocus (a render asks slice by slice)
+    costs its FFTs, not a new pupil. The numbers are those of :func:`psf_from_coefficients` with
+    the same coefficients, to round-off.
+
+    Parameters
+    ----------
+    eye : vrr.eye.Eye
+    pupil_mm : float
+        Pupil diameter, mm (≤ the measured pupil).
+    wavelengths_nm : array_like, shape (n_w,)
+        Wavelengths, nm; each gets the eye's chromatic defocus re its data wavelength (``lca``).
+    pixel_arcmin : float
+        Pixel pitch, arcmin.
+    lca, keep_tilt, sce, view, integrate
+        As for :meth:`vrr.eye.Eye.psf`.
+    precision, workers, max_memory_bytes
+        As for :func:`psf_from_coefficients`.
+    cache_bytes : int, optional
+        Bytes of pupil functions kept between requests (default :data:`DEFAULT_FIELD_CACHE_BYTES`).
+    """
+
+    def __init__(self, eye, *, pupil_mm, wavelengths_nm, pixel_arcmin, lca=True, keep_tilt=False,
+                 sce=False, view="isetbio", integrate=True, precision="double", workers=None,
+                 max_memory_bytes=None, cache_bytes=None):
+        from .stiles_crawford import sce_rho
+
+        self.pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
+        self.pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
+        wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float)).ravel()
+        self.wavelengths_nm = np.array([check_number(w, "wavelengths_nm", "nm") for w in wl])
+        if view not in VIEWS:
+            raise VrrInputError(f"`view` must be one of {', '.join(map(repr, VIEWS))}; "
+                                f"got {view!r}")
+        self.view, self.integrate = view, bool(integrate)
+        self._fields: dict = {}  # (wavelength index, pupil spacing mm) → _pupil_field, LRU order
+        self._field_bytes = 0
+        self.precision = precision
+        self.workers, self.max_memory_bytes = workers, max_memory_bytes
+        self.cache_bytes = DEFAULT_FIELD_CACHE_BYTES if cache_bytes is None else int(cache_bytes)
+        eye = eye.at_pupil(self.pupil_mm)  # rescaled once: the wavelengths differ only in c₂⁰
+        self.coefficients = [
+            np.ascontiguousarray(eye.coefficients_for(self.pupil_mm, wavelength_nm=w, lca=lca,
+                                                      keep_tilt=keep_tilt), dtype=float)
+            for w in self.wavelengths_nm]
+        self.sce_rho = [sce_rho(w) if sce else None for w in self.wavelengths_nm]
+
+    @property
+    def precision(self) -> str:
+        """FFT precision, 'double' or 'single'; changing it drops the kept pupil functions."""
+        return self._precision
+
+    @precision.setter
+    def precision(self, precision):
+        if precision not in PRECISIONS:
+            raise VrrInputError(f"`precision` must be one of {', '.join(map(repr, PRECISIONS))}; "
+                                f"got {precision!r}")
+        if precision != getattr(self, "_precision", None):
+            self._precision, self.ctype = precision, PRECISIONS[precision]
+            self._fields.clear()
+            self._field_bytes = 0
+
+    def required_size(self, defocus_d, margin=TAIL_MARGIN) -> int:
+        """Smallest odd size (pixels) that holds every wavelength's PSF at these defoci (D)."""
+        dd = np.atleast_1d(_checked_defocus(defocus_d)).ravel()
+        return max(required_size(c, pupil_mm=self.pupil_mm, wavelength_nm=w,
+                                 pixel_arcmin=self.pixel_arcmin, defocus_d=d, margin=margin)
+                   for c, w in zip(self.coefficients, self.wavelengths_nm, strict=True)
+                   for d in dd)
+
+    def psfs(self, defocus_d, size=None):
+        """PSFs for every defocus × wavelength: float64, shape (n_d, n_w, size, size), each sum 1.
+
+        ``defocus_d`` (D, array_like); ``size`` (pixels) defaults to :meth:`required_size`.
+        """
+        dd = np.atleast_1d(_checked_defocus(defocus_d)).ravel()
+        if size is None:
+            size = self.required_size(dd)
+        if int(size) != size or size < 1:
+            raise VrrInputError(f"`size` must be a positive whole number of pixels; got {size}")
+        size = int(size)
+        out = np.empty((dd.size, self.wavelengths_nm.size, size, size))
+        energy = np.empty((dd.size, self.wavelengths_nm.size))
+        for k, (c, w) in enumerate(zip(self.coefficients, self.wavelengths_nm, strict=True)):
+            fields = _FieldView(self, k)
+            out[:, k], energy[:, k] = _psf_stack(
+                c, self.pupil_mm, w, self.pixel_arcmin, size, dd, self.sce_rho[k],
+                self.integrate, self.max_memory_bytes, self.workers, self.ctype, fields)
+        _warn_truncation(energy, size, self.pixel_arcmin, 2)
+        if self.view == "patient":
+            out = np.ascontiguousarray(out[:, :, ::-1, :])
+        return out
+
+    def _keep(self, key, value):
+        self._fields[key] = value
+        self._field_bytes += value[1].nbytes
+        while self._field_bytes > self.cache_bytes and len(self._fields) > 1:
+            oldest = next(iter(self._fields))
+            self._field_bytes -= self._fields.pop(oldest)[1].nbytes
+
+
+class _FieldView:
+    """One wavelength's entries of a :class:`PsfBank`'s pupil-function cache, as a mapping."""
+
+    def __init__(self, bank, k):
+        self.bank, self.k = bank, k
+
+    def __contains__(self, dx):
+        return (self.k, dx) in self.bank._fields
+
+    def __getitem__(self, dx):
+        fields = self.bank._fields
+        value = fields.pop((self.k, dx))  # re-inserted: most recently used last
+        fields[(self.k, dx)] = value
+        return value
+
+    def __setitem__(self, dx, value):
+        self.bank._keep((self.k, dx), value)
 
 
 def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=None, lca=True,
@@ -373,30 +595,19 @@ def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=Non
         its diffraction tail (:data:`TAIL_MARGIN`).
     lca, keep_tilt, sce, view, integrate
         As for :meth:`vrr.eye.Eye.psf`.
+    kwargs
+        ``precision``, ``workers``, ``max_memory_bytes``: as for :func:`psf_from_coefficients`.
 
     Returns
     -------
     ndarray, float64, shape (n_d, n_w, size, size)
-        Each PSF sums to 1. The loop runs over wavelengths outside and defocus inside, so each
-        wavelength's pupil grid and wavefront are built once.
+        Each PSF sums to 1 (:meth:`PsfBank.psfs`: each wavelength's pupil function is built
+        once per pupil spacing, not per defocus).
     """
-    from .stiles_crawford import sce_rho
-
-    dd = np.atleast_1d(np.asarray(defocus_d, dtype=float))
-    wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float))
-    coeffs = [eye.coefficients_for(pupil_mm, wavelength_nm=w, lca=lca, keep_tilt=keep_tilt)
-              for w in wl]
-    if size is None:
-        size = max(required_size(c, pupil_mm=pupil_mm, wavelength_nm=w, pixel_arcmin=pixel_arcmin,
-                                 defocus_d=d, margin=TAIL_MARGIN)
-                   for c, w in zip(coeffs, wl, strict=True) for d in dd)
-    out = np.empty((dd.size, wl.size, size, size))
-    for k, (c, w) in enumerate(zip(coeffs, wl, strict=True)):
-        out[:, k] = psf_from_coefficients(
-            c, pupil_mm=pupil_mm, wavelength_nm=w, pixel_arcmin=pixel_arcmin, size=size,
-            defocus_d=dd, sce_rho=sce_rho(w) if sce else None, view=view, integrate=integrate,
-            **kwargs)
-    return out
+    bank = PsfBank(eye, pupil_mm=pupil_mm, wavelengths_nm=wavelengths_nm,
+                   pixel_arcmin=pixel_arcmin, lca=lca, keep_tilt=keep_tilt, sce=sce, view=view,
+                   integrate=integrate, **kwargs)
+    return bank.psfs(defocus_d, size)
 
 
 def channel_psfs(eye, *, pupil_mm, defocus_d, pixel_arcmin, size=None, weights=None,

@@ -29,7 +29,7 @@ from .color import (
 from .composite import render_slices
 from .errors import VrrInputError
 from .eye import DEFAULT_ACCOMMODATION_MAX_D, Eye, accommodation_amplitude_d
-from .psf import ARCMIN, TAIL_MARGIN, psf_bank, required_size
+from .psf import ARCMIN, TAIL_MARGIN, PsfBank, required_size
 from .scene import Scene
 
 
@@ -189,28 +189,40 @@ def defocus_map(depth_m, accommodation_d) -> np.ndarray:
 
 
 class _KernelBank:
-    """Patient-view kernels per slice, computed on first request for all channels of a slice."""
+    """Patient-view kernels per slice, computed on first request for all channels of a slice.
+
+    One :class:`vrr.psf.PsfBank` serves every slice, so each wavelength's coefficients and pupil
+    functions are built once and a slice costs its FFTs (the benchmark scene's 20 slices × 31
+    wavelengths: 2.4 s → see the commit log). ``precompute`` takes a list of defoci up front.
+    """
 
     def __init__(self, eye, *, pupil_mm, pixel_arcmin, weights, wavelengths_nm, lca, keep_tilt,
                  sce, max_memory_bytes, workers):
         self.eye = eye
+        # What the kernels are; benchmarks/accuracy.py sets kw["precision"] to study complex128.
         self.kw = dict(pupil_mm=pupil_mm, pixel_arcmin=pixel_arcmin, lca=lca,
                        keep_tilt=keep_tilt, sce=sce, view="patient", precision="single",
                        max_memory_bytes=max_memory_bytes, workers=workers)
+        self.bank = PsfBank(eye, wavelengths_nm=wavelengths_nm, **self.kw)
         self.weights = weights
         self.wavelengths = wavelengths_nm
         self.cache: dict[float, np.ndarray] = {}
         self.sizes: dict[float, int] = {}
-        self._ends = [(w, eye.coefficients_for(pupil_mm, wavelength_nm=w, lca=lca,
-                                               keep_tilt=keep_tilt))
-                      for w in (wavelengths_nm.min(), wavelengths_nm.max())]
+        b = self.bank
+        lo, hi = int(np.argmin(b.wavelengths_nm)), int(np.argmax(b.wavelengths_nm))
+        self._ends = [(b.wavelengths_nm[k], b.coefficients[k]) for k in (lo, hi)]
 
     def _size(self, d):
         # |ΔD + chromatic defocus| is largest at an end of the spectrum: size for both ends.
-        kw = self.kw
-        return max(required_size(c, pupil_mm=kw["pupil_mm"], wavelength_nm=w,
-                                 pixel_arcmin=kw["pixel_arcmin"], defocus_d=d,
+        b = self.bank
+        return max(required_size(c, pupil_mm=b.pupil_mm, wavelength_nm=w,
+                                 pixel_arcmin=b.pixel_arcmin, defocus_d=d,
                                  margin=TAIL_MARGIN) for w, c in self._ends)
+
+    def precompute(self, defoci_d):
+        """Compute the kernels of these slice defoci (D) now (same numbers as on request)."""
+        for d in defoci_d:
+            self.kernels(d)
 
     def kernels(self, d):
         key = round(float(d), 9)
@@ -223,8 +235,8 @@ class _KernelBank:
             with warnings.catch_warnings():
                 # rendering kernels are cropped to a stated energy anyway (crop_energy)
                 warnings.simplefilter("ignore", TruncationWarning)
-                bank = psf_bank(self.eye, defocus_d=[d], wavelengths_nm=self.wavelengths,
-                                size=size, **self.kw)[0]
+                self.bank.precision = self.kw["precision"]
+                bank = self.bank.psfs([d], size)[0]
             self.cache[key] = np.einsum("cw,wij->cij", self.weights, bank).astype(np.float32)
             self.sizes[key] = size
         return self.cache[key]
