@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
 import time
 import warnings
@@ -35,7 +36,7 @@ from vrr.composite import render_slices
 from vrr.eye import Eye
 from vrr.psf import ARCMIN, TruncationWarning
 from vrr.scene import scene_from_arrays
-from vrr.simulate import _KernelBank, defocus_map, eye_state
+from vrr.simulate import _KernelBank, defocus_map, eye_state, render_tiled
 from vrr.slicing import plan_slices
 
 
@@ -91,34 +92,84 @@ def straightforward(rgb, dmap, bank, step_d, workers):
     return out, len(k_all)
 
 
+def _time_planes(grids, nc, workers, threads):
+    """Seconds for one forward and one inverse rfft2 of ``nc`` float32 planes on each grid,
+    the grids run one after another (``threads`` = 1, scipy.fft ``workers``) or shared out
+    over ``threads`` threads with one worker each — whichever a renderer would choose."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(shape, w):
+        planes = np.zeros((nc,) + tuple(shape), np.float32)
+        t0 = time.perf_counter()
+        sfft.irfft2(sfft.rfft2(planes, workers=w), shape, workers=w)
+        return time.perf_counter() - t0
+
+    if threads == 1:
+        return sum(one(g, workers) for g in grids)
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda g: one(g, 1), grids))
+    return time.perf_counter() - t0
+
+
 def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
     """Time of the transforms the active slices cannot avoid: per slice and channel, one forward
-    and one inverse real FFT over the slice's bounding box plus its cropped kernel's support."""
+    and one inverse real FFT over the slice's bounding box plus its cropped kernel's support.
+
+    Timed both ways (all slices in turn with ``workers`` threads per FFT, and slices shared out
+    over the cores with one thread each); the faster is the floor. Returns (seconds, grids)."""
     from vrr.blur import crop_kernel
 
     plan = plan_slices(dmap, step_d=step_d)
     nc = rgb.shape[2]
-    total = 0.0
+    grids = []
     for sl in plan.slices:
         r0, r1, c0, c1 = sl.box
         r = max(crop_kernel(k, energy=crop_energy).shape[0] // 2
                 for k in bank.kernels(sl.defocus_d))
-        shape = (sfft.next_fast_len(r1 - r0 + 4 * r, real=True),
-                 sfft.next_fast_len(c1 - c0 + 4 * r, real=True))
-        planes = np.zeros((nc,) + shape, np.float32)
-        t0 = time.perf_counter()
-        spec = sfft.rfft2(planes, workers=workers)
-        sfft.irfft2(spec, shape, workers=workers)
-        total += time.perf_counter() - t0
-    return total
+        grids.append((sfft.next_fast_len(r1 - r0 + 4 * r, real=True),
+                      sfft.next_fast_len(c1 - c0 + 4 * r, real=True)))
+    cores = os.cpu_count() or 1
+    best = min(_time_planes(grids, nc, workers, 1),
+               _time_planes(grids, nc, workers, cores) if cores > 1 else math.inf)
+    return best, grids
+
+
+def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
+    """Plane transforms (forward, inverse, kernel spectra) vrr's compositing does and their
+    volume in grid pixels, from its own layer plan (vrr.composite internals)."""
+    from vrr.composite import _blurred_channels, _plan_layers, _size_fft
+
+    plan = plan_slices(dmap, step_d=step_d)
+    h, w, nc = rgb.shape
+    gap_steps = max(gap_d / step_d, 1.0) * (1 + 1e-9) + 1e-9
+    layers = _plan_layers(plan.far_to_near("descending"), bank, False, nc, crop_energy, (h, w),
+                          1, gap_steps)
+    count = volume = 0
+    for layer in layers:
+        _size_fft(layer, nc, False)
+        if layer.fft_shape is None:
+            continue
+        soft = len(_blurred_channels(layer, nc, False))
+        n = (soft + 1) + 2 * soft + 0.5 * soft + (2 if layer.occludes else 0)
+        count += n
+        volume += n * layer.fft_shape[0] * layer.fft_shape[1]
+    return count, volume
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", type=int, default=1000, help="image side, pixels (default 1000)")
-    p.add_argument("--repeats", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=3, help="renders of each method; the fastest "
+                   "is reported (default 3)")
     p.add_argument("--scene", choices=("objects", "ramp"), default="objects",
                    help="objects: floor, wall and boxes; ramp: one plane receding 0.4–4 m")
+    p.add_argument("--tile-px", type=int, default=None,
+                   help="render vrr in tiles of this side (vrr.simulate.render_tiled), as "
+                        "`vrr simulate --tile-px` does; for the 24-megapixel run")
+    p.add_argument("--skip-straightforward", action="store_true",
+                   help="time vrr only (the full-frame method needs C·(slices) frame-sized "
+                        "FFTs, too slow and too big at 24 megapixels)")
     args = p.parse_args(argv)
     n = args.size
     rgb, depth = (make_scene if args.scene == "objects" else make_ramp_scene)(n)
@@ -128,10 +179,10 @@ def main(argv=None):
     pupil = 5.0
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
                 if line.startswith("model name")), platform.processor())
-    print(f"machine: {cpu}, {__import__('os').cpu_count()} cores; numpy {np.__version__}, "
-          f"scipy {scipy.__version__}")
-    print(f"scene: {n}×{n} px, 0.4–4 m, pixel {pitch / ARCMIN:.2f}′; eye {eye.name}, "
-          f"pupil {pupil} mm, fixating 1 m")
+    print(f"machine: {cpu}, {os.cpu_count()} cores; numpy {np.__version__}, "
+          f"scipy {scipy.__version__}; load average {os.getloadavg()[0]:.2f}")
+    print(f"scene: {n}×{n} px ({args.scene}), 0.4–4 m, pixel {pitch / ARCMIN:.2f}′; eye "
+          f"{eye.name}, pupil {pupil} mm, fixating 1 m")
     t0 = time.perf_counter()
     a, bf, _ = eye_state(eye, pupil_mm=pupil, focus_m=1.0)
     t_focus = time.perf_counter() - t0
@@ -150,35 +201,64 @@ def main(argv=None):
     print(f"best focus {bf:+.3f} D, accommodation {a:.3f} D ({t_focus:.2f} s); PSF bank: "
           f"{len(bank.cache)} slices × 31 wavelengths → 3 channels in {t_bank:.1f} s "
           f"(sizes {min(bank.sizes.values())}–{max(bank.sizes.values())} px)")
+
+    def ours():
+        if args.tile_px:
+            return render_tiled(scene.rgb, dmap, bank, tile_px=args.tile_px, step_d=0.125,
+                                workers=-1)
+        return render_slices(scene.rgb, dmap, bank, step_d=0.125, workers=-1)
+
     times_v, times_s = [], []
-    for _ in range(args.repeats):
+    for _ in range(args.repeats):  # interleaved, so that load falls on both alike
         t0 = time.perf_counter()
-        ours = render_slices(scene.rgb, dmap, bank, step_d=0.125, workers=-1)
+        out_v = ours()
         times_v.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        naive, n_slices = straightforward(scene.rgb, dmap, bank, 0.125, -1)
-        times_s.append(time.perf_counter() - t0)
-    tv, ts = min(times_v), min(times_s)
-    floor = min(fft_floor(scene.rgb, dmap, bank, 0.125, -1) for _ in range(args.repeats))
+        if not args.skip_straightforward:
+            t0 = time.perf_counter()
+            naive, n_slices = straightforward(scene.rgb, dmap, bank, 0.125, -1)
+            times_s.append(time.perf_counter() - t0)
+    tv = min(times_v)
+    floor, grids = min((fft_floor(scene.rgb, dmap, bank, 0.125, -1)
+                        for _ in range(args.repeats)), key=lambda f: f[0])
+    count, volume = vrr_transforms(scene.rgb, dmap, bank, 0.125)
+    floor_volume = sum(2 * 3 * g[0] * g[1] for g in grids)
     import tracemalloc
 
     tracemalloc.start()
-    render_slices(scene.rgb, dmap, bank, step_d=0.125, workers=-1)
+    ours()
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    print(f"render: vrr {tv:.2f} s, straightforward {ts:.2f} s ({n_slices} slices × 3 channels "
-          f"full-frame) → vrr is {ts / tv:.1f}× faster; FFT floor {floor:.2f} s "
-          f"(vrr at {tv / floor:.1f}× the floor)")
-    print(f"peak memory of the render: {peak / 2**20:.0f} MiB = {peak / scene.rgb.nbytes:.1f}× "
-          "the scene's float32 size")
-    print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s, straightforward "
-          f"{ts + t_bank:.1f} s → {(ts + t_bank) / (tv + t_bank):.1f}×")
+    scene_rgb = scene.rgb.nbytes
+    scene_rgbd = scene_rgb + scene.rgb.shape[0] * scene.rgb.shape[1] * 4
+    tiles = f" in tiles of {args.tile_px} px" if args.tile_px else ""
+    print(f"render: vrr{tiles} {tv:.3f} s (best of {args.repeats}: "
+          f"{', '.join(f'{t:.3f}' for t in times_v)})")
+    if times_s:
+        ts = min(times_s)
+        print(f"straightforward {ts:.3f} s ({n_slices} slices × 3 channels full-frame) → vrr is "
+              f"{ts / tv:.1f}× faster")
+    print(f"FFT floor {floor:.3f} s ({len(grids)} slices × 3 channels, forward + inverse on box "
+          f"+ kernel support) → vrr at {tv / floor:.1f}× the floor")
+    print(f"vrr's own transforms: {count:.0f} plane transforms (kernel spectra as ½), volume "
+          f"{volume / 1e6:.1f} Mpx against the floor's {floor_volume / 1e6:.1f} Mpx "
+          f"({volume / floor_volume:.2f}×)")
+    print(f"peak memory of the render: {peak / 2**20:.0f} MiB = {peak / scene_rgbd:.1f}× the "
+          f"RGB-D scene's float32 size ({peak / scene_rgb:.1f}× its RGB alone)")
+    if times_s:
+        print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s, straightforward "
+              f"{ts + t_bank:.1f} s → {(ts + t_bank) / (tv + t_bank):.1f}×")
+    else:
+        print(f"with the PSF bank included: vrr {tv + t_bank:.1f} s")
     white = np.ones_like(rgb)
     err_v = np.abs(render_slices(white, dmap, bank, workers=-1) - 1).max()
-    err_s = np.abs(straightforward(white, dmap, bank, 0.125, -1)[0] - 1).max()
-    print(f"white-world check (an artifact count): vrr max |1 − out| = {err_v:.2e}, "
-          f"straightforward = {err_s:.2e}")
-    print(f"mean |vrr − straightforward| over the image: {np.abs(ours - naive).mean():.4f}")
+    line = f"white-world check (an artifact count): vrr max |1 − out| = {err_v:.2e}"
+    if times_s:
+        err_s = np.abs(straightforward(white, dmap, bank, 0.125, -1)[0] - 1).max()
+        line += f", straightforward = {err_s:.2e}"
+        print(line)
+        print(f"mean |vrr − straightforward| over the image: {np.abs(out_v - naive).mean():.4f}")
+    else:
+        print(line)
 
 
 if __name__ == "__main__":

@@ -589,11 +589,28 @@ def test_explain_and_progress():
 
 def test_memory_budget_is_enforced():
     calls = Counting()
-    with pytest.raises(VrrInputError, match="--max-memory-gb.*tiles is not implemented"):
+    with pytest.raises(VrrInputError, match="--max-memory-gb.*--tile-px"):
         render_slices(np.ones((64, 64, 3), np.float32), np.ones((64, 64)), calls,
-                      max_memory_bytes=100_000)
+                      max_memory_bytes=50_000)
     render_slices(np.ones((64, 64, 3), np.float32), np.ones((64, 64)), calls,
                   max_memory_bytes=10**9)
+
+
+def test_a_slice_blurred_in_strips_of_rows_equals_one_blur():
+    """A budget makes a slice's blur go strip by strip (overlap-add): the same image."""
+    rng = np.random.default_rng(17)
+    rgb = smooth_texture((120, 70), rng)
+    defocus = np.full((120, 70), 1.0)
+    defocus[30:80, 10:40] = 0.0
+    defocus[60:110, 30:60] = -0.75
+
+    def kernel(d, c):
+        return gaussian(0.5 + 2.5 * abs(d) * (1 + 0.2 * c)) if d else IDENTITY
+
+    whole, lines = render_slices(rgb, defocus, kernel), []
+    thin = render_slices(rgb, defocus, kernel, max_memory_bytes=600_000, explain=lines.append)
+    assert " strips of " in "\n".join(lines)
+    np.testing.assert_allclose(thin, whole, atol=2e-6, rtol=0)
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -112,13 +112,14 @@ Memory
 from __future__ import annotations
 
 import os
-from collections import deque
+import threading
+from collections import OrderedDict, deque
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import nullcontext
-from dataclasses import dataclass
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.fft
 from scipy.ndimage import distance_transform_edt
 
 from . import blur
@@ -145,8 +146,10 @@ class _Layer:
     pads: tuple[int, int, int, int]  # edge replication on frame sides: top, bottom, left, right
     occludes: bool = False           # some slice lies farther than it by more than the gap
     mean_kernel: np.ndarray | None = None  # the channels' kernels averaged (occluding coverage)
-    fft_shape: tuple[int, int] | None = None
-    fft_bytes: int = 0
+    fft_shape: tuple[int, int] | None = None   # one strip's FFT grid
+    fft_bytes: int = 0               # planes plus one strip's FFT buffers
+    strip_rows: int = 0              # input rows of the edge-padded planes per strip
+    strips: list = field(default_factory=list)  # (first, last) output rows of each, out box
 
     @property
     def cover_planes(self) -> int:
@@ -233,15 +236,14 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     layers = _plan_layers(far_to_near, kernel_for, shared_kernel, channels, energy,
                           (height, width), sign, gap_steps)
     for layer in layers:
-        _size_fft(layer, channels, shared_kernel)
+        _size_fft(layer, channels, shared_kernel, max_memory_bytes)
         if max_memory_bytes is not None and layer.fft_bytes > max_memory_bytes:
             sl = layer.slice
             raise VrrInputError(
-                f"slice ΔD {sl.defocus_d:+.3f} D needs about {layer.fft_bytes / 1e9:.2f} GB of "
-                f"FFT buffers (grid {layer.fft_shape[0]}×{layer.fft_shape[1]}), more than the "
-                f"budget of {max_memory_bytes / 1e9:.2f} GB (`--max-memory-gb`); raise "
-                f"`--max-memory-gb`, lower the resolution or the crop energy (splitting a slice "
-                f"into tiles is not implemented yet)")
+                f"slice ΔD {sl.defocus_d:+.3f} D needs about {layer.fft_bytes / 1e6:.3g} MB for "
+                f"its planes and FFT buffers even in strips of {layer.strip_rows} rows, more "
+                f"than the budget of {max_memory_bytes / 1e6:.3g} MB (`--max-memory-gb`); raise "
+                f"`--max-memory-gb`, render in tiles (`--tile-px`) or lower the resolution")
     if explain is not None:
         for line in _explain_lines(plan, layers, depth_order, energy, max(gap, plan.step_d)):
             explain(line)
@@ -267,71 +269,87 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     surface = np.zeros((height, width), np.float32)                # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
 
-    def blurred(layer):  # a small layer's share of the work, independent of every other's
-        here = sign * layer.index
-        planes = _layer_planes(layer, image, farthest, here, gap_steps)
-        layer.slice = None  # its pixels are not needed again: free them as the render goes
-        parts = list(_blurred_planes(layer, planes, channels, shared_kernel, 1))
-        occluding = _blurred_occluding(layer, planes, channels, 1) if layer.occludes else None
-        return parts, occluding
-
-    # Small layers are blurred `threads` at a time, one core each, and composited in order; a
-    # layer that would hold more than its share of one frame's worth of memory is blurred alone,
-    # on every core, and composited channel by channel as its transforms come back.
     threads = _threads(workers, len(layers))
+    fft_workers = 1 if threads > 1 else workers
     order = layers[::-1]  # near to far
-    share = 4 * height * width * channels / threads
-    alone = [threads == 1 or _layer_bytes(layer, channels, cover_planes) > share
-             for layer in order]
-    with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
-        ahead: deque = deque()
-        submitted = 0
-        for done, layer in enumerate(order, start=1):
+    kernels = _KernelSpectra(shared_kernel, channels, fft_workers)
+
+    def planes_of(layer):
+        planes = _layer_planes(layer, image, farthest, sign * layer.index, gap_steps)
+        layer.slice = None  # its pixels are not needed again: free them as the render goes
+        return planes
+
+    def strip_of(layer, planes, index):
+        return _blur_strip(layer, planes, index, channels, shared_kernel, kernels, fft_workers)
+
+    # Work goes out in units: a layer's planes (the fill of its hidden parts), then its strips
+    # of rows, each blurred on one core by FFT (overlap-add: the strips' blurs sum to the
+    # layer's). Strips run `threads` at a time, those of the next layers too, and are composited
+    # in order here; what is in flight is bounded (two layers' planes, threads + 1 strips).
+    with ThreadPoolExecutor(threads) if threads > 1 else _Inline() as pool:
+        planes_f: dict = {}  # layer index → its planes (a future)
+        queue: deque = deque()  # strips submitted: (layer index, strip, future)
+        next_layer, next_strip = 0, 0
+        ahead = threads + 1 if threads > 1 else 1  # strips submitted, not yet composited
+
+        def fill():
+            nonlocal next_layer, next_strip
+            while next_layer < len(order) and len(queue) < ahead:
+                layer = order[next_layer]
+                if next_layer not in planes_f:
+                    planes_f[next_layer] = pool.submit(planes_of, layer)
+                planes = planes_f[next_layer].result()
+                if threads > 1 and next_layer + 1 < len(order) and next_layer + 1 not in planes_f:
+                    # the next layer's fill runs while this one's strips are blurred
+                    planes_f[next_layer + 1] = pool.submit(planes_of, order[next_layer + 1])
+                strip = layer.strips[next_strip]
+                queue.append((next_layer, strip,
+                              pool.submit(strip_of, layer, planes, next_strip)))
+                next_strip += 1
+                if next_strip == len(layer.strips):
+                    next_layer, next_strip = next_layer + 1, 0
+
+        for i, layer in enumerate(order):
             here = sign * layer.index
-            planes = None
-            if alone[done - 1]:
-                submitted = done
-                planes = _layer_planes(layer, image, farthest, here, gap_steps)
-                layer.slice = None
-                parts = _blurred_planes(layer, planes, channels, shared_kernel, workers)
-            else:
-                while (submitted < len(order) and len(ahead) <= threads
-                       and not alone[submitted]):
-                    ahead.append(pool.submit(blurred, order[submitted]))
-                    submitted += 1
-                parts, occluding = ahead.popleft().result()
             while pending and here - pending[0][0] > gap_steps:
                 _, (r0, r1, c0, c1), cover, occl = pending.popleft()
                 summed[:, r0:r1, c0:c1] += cover
                 np.maximum(surface[r0:r1, c0:c1], occl, out=surface[r0:r1, c0:c1])
             r0, r1, c0, c1 = layer.out
-            box = (slice(r0, r1), slice(c0, c1))
-            keep = (np.empty((cover_planes, r1 - r0, c1 - c0), np.float32) if layer.occludes
-                    else None)
-            visible = None
-            for c, colour_c, cover in parts:
-                w = 0 if shared_kernel else c
-                if visible is None or not shared_kernel:
-                    visible = np.maximum(summed[(w,) + box], surface[box])
-                    np.minimum(visible, 1.0, out=visible)
-                    np.subtract(1.0, visible, out=visible)
-                colour_c *= visible
-                total[(c,) + box] += colour_c
-                if cover is not None:
-                    if keep is not None:
-                        keep[w] = cover
-                    cover *= visible
-                    weight[(w,) + box] += cover
-                del colour_c, cover
-            del parts
-            if layer.occludes:
-                if planes is not None:
-                    occluding = _blurred_occluding(layer, planes, channels, workers)
+            if layer.occludes:  # its blurred weights and occluding coverage, summed over strips
+                keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
+                occluding = np.zeros((r1 - r0, c1 - c0), np.float32)
+            for _ in layer.strips:
+                fill()
+                j, (a, b), future = queue.popleft()
+                parts, occl = future.result()
+                box = (slice(r0 + a, r0 + b), slice(c0, c1))
+                visible = None
+                for c, colour_c, cover in parts:
+                    w = 0 if shared_kernel else c
+                    if visible is None or not shared_kernel:
+                        visible = np.maximum(summed[(w,) + box], surface[box])
+                        np.minimum(visible, 1.0, out=visible)
+                        np.subtract(1.0, visible, out=visible)
+                    colour_c *= visible
+                    total[(c,) + box] += colour_c
+                    if cover is not None:
+                        if layer.occludes:
+                            keep[w, a:b] += cover
+                        cover *= visible
+                        weight[(w,) + box] += cover
+                    del colour_c, cover
+                if layer.occludes:
+                    occluding[a:b] += occl
+                del parts, occl
+            planes_f.pop(i, None)
+            if layer.occludes:  # clipped once whole: the strips' FFT round-off
+                np.clip(keep, 0.0, 1.0, out=keep)
+                np.clip(occluding, 0.0, 1.0, out=occluding)
                 pending.append((here, layer.out, keep, occluding))
-            del planes, keep
-            occluding = None
+                keep = occluding = None
             if progress is not None:
-                progress(done, len(layers))
+                progress(i + 1, len(layers))
     del summed, surface, pending
     np.maximum(weight, np.float32(1e-12), out=weight)
     total /= weight
@@ -356,15 +374,6 @@ def _threads(workers, layers: int) -> int:
     cores = os.cpu_count() or 1
     n = cores if int(workers) < 0 else int(workers)
     return max(1, min(n, cores, layers))
-
-
-def _layer_bytes(layer: _Layer, channels: int, cover_planes: int) -> int:
-    """Bytes a layer blurred on its own thread holds: FFT buffers and its blurred planes."""
-    r0, r1, c0, c1 = layer.out
-    planes = channels + cover_planes + (1 if layer.occludes else 0)
-    work = (layer.work[1] - layer.work[0]) * (layer.work[3] - layer.work[2])
-    buffers = layer.fft_bytes if layer.fft_shape else 4 * work * (channels + layer.cover_planes)
-    return buffers + 4 * (r1 - r0) * (c1 - c0) * planes
 
 
 def _number(value) -> float:
@@ -456,22 +465,56 @@ def _blurred_channels(layer: _Layer, channels: int, shared: bool) -> list[int]:
     return [c for c in range(channels) if layer.kernels[c].shape[0] > 1]
 
 
-def _size_fft(layer: _Layer, channels: int, shared: bool) -> None:
-    """FFT grid of a layer and the bytes its blur holds at once (:func:`_blurred_planes`)."""
-    if layer.radius == 0:
-        return
+#: Pixels of one strip's FFT grid, about: large enough that the overlap of strips (two kernel
+#: radii) costs little, small enough that a strip's buffers fit in a core's share of the cache
+#: hierarchy and that large slices split into units for every core.
+STRIP_GRID_PX = 2**18
+
+
+def _size_fft(layer: _Layer, channels: int, shared: bool, budget: int | None = None) -> None:
+    """Cut a layer into strips of rows and size their FFT grid and the bytes a layer holds.
+
+    The strips depend only on the layer (never on the threads), so the result does not either.
+    With a ``budget`` (bytes) the strips are made thin enough to fit it where they can.
+    """
     wr0, wr1, wc0, wc1 = layer.work
     top, bottom, left, right = layer.pads
-    in_shape = (wr1 - wr0 + top + bottom, wc1 - wc0 + left + right)
-    start, shape = _out_window(layer)
-    layer.fft_shape = blur.padded_shape(in_shape, layer.radius, out_start=start, out_shape=shape)
-    n = len(_blurred_channels(layer, channels, shared))
-    # The planes and the weight's spectrum, held through the layer; per blurred channel one
-    # kernel spectrum, two products and their two inverse transforms at a time.
-    real = 4 * layer.fft_shape[0] * layer.fft_shape[1]
-    half = 8 * layer.fft_shape[0] * (layer.fft_shape[1] // 2 + 1)
-    planes = 4 * in_shape[0] * in_shape[1] * (channels + layer.cover_planes)
-    layer.fft_bytes = planes + half + (3 * half + 2 * real if n else 0)
+    rows, cols = wr1 - wr0 + top + bottom, wc1 - wc0 + left + right
+    start, out_shape = _out_window(layer)
+    plane_bytes = 4 * rows * cols * (channels + layer.cover_planes)
+    if layer.radius == 0:  # no FFT: one strip, the planes are the blurred planes
+        layer.strip_rows, layer.strips = rows, [(0, out_shape[0])]
+        layer.fft_bytes = plane_bytes
+        return
+    r = layer.radius
+    width_grid = scipy.fft.next_fast_len(cols + 2 * r, real=True)
+    per_row = 4 * width_grid + 8 * (width_grid // 2 + 1)  # real + half-spectrum bytes per row
+    want = max(4 * r, STRIP_GRID_PX // width_grid - 2 * r, 1)
+    if budget is not None:  # buffers: weight spectrum, kernel spectrum, 2 products, 2 grids
+        want = max(1, min(want, int((budget - plane_bytes) // (4 * per_row)) - 2 * r))
+    while True:  # fast FFT lengths round the grid up: thinner strips until the budget holds
+        _cut_strips(layer, rows, cols, min(want, rows), start, out_shape)
+        layer.fft_bytes = plane_bytes + 4 * per_row * layer.fft_shape[0]
+        if budget is None or layer.fft_bytes <= budget or want == 1:
+            return
+        want = max(1, want * 3 // 4)
+
+
+def _cut_strips(layer: _Layer, rows: int, cols: int, want: int, start, out_shape) -> None:
+    """Strips of at most ``want`` input rows, as even as they can be, and their common grid."""
+    r = layer.radius
+    count = -(-rows // want)
+    layer.strip_rows = -(-rows // count)
+    layer.strips, grid_rows = [], 0
+    end = start[0] + out_shape[0]
+    for s0 in range(0, rows, layer.strip_rows):
+        s1 = min(s0 + layer.strip_rows, rows)
+        a, b = max(s0 - r, start[0]), min(s1 + r, end)  # the rows its input reaches
+        layer.strips.append((a - start[0], b - start[0]))
+        grid = blur.padded_shape((s1 - s0, cols), r, out_start=(a - s0, start[1]),
+                                 out_shape=(b - a, out_shape[1]))
+        grid_rows = max(grid_rows, grid[0])
+    layer.fft_shape = (grid_rows, grid[1])
 
 
 def _out_window(layer: _Layer):
@@ -595,58 +638,108 @@ def _nearest_fill(values: Callable, hidden_e: np.ndarray, search, work, margin: 
     return out
 
 
-def _blurred_planes(layer: _Layer, planes: np.ndarray, channels: int, shared: bool, workers):
-    """Yield ``(channel, blurred colour, blurred weight or None)`` over ``layer.out``.
+class _Inline:
+    """An executor that runs each task at once, in the calling thread (one core)."""
 
-    ``planes`` are :func:`_layer_planes`' (edge-padded). Each colour channel is blurred with its
-    kernel, and so is the weight (once when ``shared``: the weight comes with channel 0 and None
-    after). The weight's spectrum is kept through the layer; each channel's spectrum, kernel
-    spectrum and inverse transforms are made in turn, so that few grids are held at once.
-    Blurred weights are clipped to [0, 1] (FFT round-off).
+    def submit(self, fn, *args):
+        future = Future()
+        future.set_result(fn(*args))
+        return future
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+class _KernelSpectra:
+    """Kernel spectra of each layer on its strip grid, made once and shared by the threads."""
+
+    def __init__(self, shared: bool, channels: int, workers):
+        self.shared, self.channels, self.workers = shared, channels, workers
+        self._layers: OrderedDict = OrderedDict()  # id(layer) → {(which, shape): spectrum}
+        self._lock = threading.Lock()
+
+    def __call__(self, layer: _Layer, which, shape) -> np.ndarray:
+        """Spectrum of channel ``which``'s kernel (or of the mean kernel, "mean") on ``shape``."""
+        key = (which, tuple(shape))
+        with self._lock:
+            found = self._layers.get(id(layer), {}).get(key)
+        if found is None:
+            kernel = (layer.mean_kernel if which == "mean"
+                      else layer.kernels[0 if self.shared else which])
+            found = blur.kernel_spectrum(kernel, shape, workers=self.workers)
+            with self._lock:
+                mine = self._layers.setdefault(id(layer), {})
+                found = mine.setdefault(key, found)
+                # Layers are blurred in order, the strips of two at most side by side.
+                while len(self._layers) > 2:
+                    self._layers.popitem(last=False)
+        return found
+
+
+def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,
+                spectra: _KernelSpectra, workers):
+    """Strip ``index`` of a layer blurred: ``(parts, occluding)`` over its rows of the output box.
+
+    ``parts`` is a list of ``(channel, blurred colour, blurred weight or None)`` (the weight comes
+    once, with channel 0, when ``shared``); ``occluding`` is the occluding coverage blurred with
+    the channels' mean kernel, or None when the layer occludes nothing. The strip's input rows
+    of ``planes`` (:func:`_layer_planes`', edge-padded) are blurred on their own, zero outside;
+    the blurs of a layer's strips sum to the blur of its planes (linearity), so their outputs
+    overlap by the kernel's reach and are added. Values are not clipped here (strips' sums are).
     """
-    start, out_shape = _out_window(layer)
-    if layer.radius == 0:  # every kernel is 1×1 (sum 1): no blur, no FFT; out == work
-        for c in range(channels):
-            cover = planes[channels].copy() if c == 0 or not shared else None
-            yield c, planes[c].copy(), cover
-        return
+    (start_r, start_c), (oh, ow) = _out_window(layer)
+    a, b = layer.strips[index]
+    s0 = index * layer.strip_rows
+    s1 = min(s0 + layer.strip_rows, planes.shape[1])
+    if layer.radius == 0:  # 1×1 kernels: no blur, out == work, one strip
+        parts = [(c, planes[c].copy(), planes[channels].copy() if c == 0 or not shared else None)
+                 for c in range(channels)]
+        occluding = planes[channels + 1].copy() if layer.occludes else None
+        return parts, occluding
+    image = planes[:, s0:s1]
+    out_start, out_shape = (start_r + a - s0, start_c), (b - a, ow)
     shape = layer.fft_shape
     soft = _blurred_channels(layer, channels, shared)
-    weight_spec = blur.image_spectrum(planes[channels], shape, workers=workers)
-    if shared:
-        kspec = blur.kernel_spectrum(layer.kernels[0], shape, workers=workers)
+    weight_spec = blur.image_spectrum(image[channels], shape, workers=workers)
+    parts = []
     for i, c in enumerate(soft):
-        if not shared:
-            kspec = blur.kernel_spectrum(layer.kernels[c], shape, workers=workers)
+        kspec = spectra(layer, c, shape)
         with_weight = not shared or i == 0
         products = np.empty((1 + with_weight,) + weight_spec.shape, dtype=weight_spec.dtype)
-        products[0] = blur.image_spectrum(planes[c], shape, workers=workers)
+        products[0] = blur.image_spectrum(image[c], shape, workers=workers)
         products[0] *= kspec
         if with_weight:
             np.multiply(weight_spec, kspec, out=products[1])
-        out = blur.spectrum_to_image(products, shape, out_start=start, out_shape=out_shape,
+        out = blur.spectrum_to_image(products, shape, out_start=out_start, out_shape=out_shape,
                                      workers=workers)
         del products
-        cover = np.clip(out[1], 0.0, 1.0) if with_weight else None
-        colour = np.array(out[0])
+        parts.append((c, np.array(out[0]), np.array(out[1]) if with_weight else None))
         del out
-        yield c, colour, cover
+    del weight_spec
     sharp = [c for c in range(channels) if c not in soft]
-    if sharp:  # 1×1 kernels in some channels: those pass through, unblurred
-        window = blur.window(planes[sharp + [channels]], start, out_shape)
-        for i, c in enumerate(sharp):
-            yield c, window[i], window[-1].copy()
+    if sharp:  # 1×1 kernels in some channels: their own rows of the strip pass through
+        own = _own_rows(planes, sharp + [channels], s0, s1, start_r + a, b - a, start_c, ow)
+        parts.extend((c, own[i], own[-1].copy()) for i, c in enumerate(sharp))
+    occluding = None
+    if layer.occludes:
+        spec = blur.image_spectrum(image[channels + 1], shape, workers=workers)
+        spec *= spectra(layer, "mean", shape)
+        occluding = blur.spectrum_to_image(spec, shape, out_start=out_start,
+                                           out_shape=out_shape, workers=workers).copy()
+    return parts, occluding
 
 
-def _blurred_occluding(layer: _Layer, planes: np.ndarray, channels: int, workers) -> np.ndarray:
-    """The occluding coverage (the last plane) blurred with the channels' mean kernel, clipped."""
-    start, out_shape = _out_window(layer)
-    plane = planes[channels + 1]
-    if layer.radius == 0:
-        return plane.copy()
-    out = blur.fft_convolve(plane, layer.mean_kernel, out_start=start, out_shape=out_shape,
-                            workers=workers)
-    return np.clip(out, 0.0, 1.0, out=out)
+def _own_rows(planes, which, s0, s1, t0, rows, c0, cols) -> np.ndarray:
+    """Planes ``which``, rows ``[t0, t0 + rows)`` and columns ``[c0, c0 + cols)`` (padded
+    coordinates), zero outside the strip's own input rows ``[s0, s1)`` and outside the planes."""
+    out = np.zeros((len(which), rows, cols), np.float32)
+    lo, hi = max(t0, s0), min(t0 + rows, s1)
+    if hi > lo:
+        out[:, lo - t0:hi - t0] = blur.window(planes[:, lo:hi][which], (0, c0), (hi - lo, cols))
+    return out
 
 
 def _explain_lines(plan, layers, depth_order, energy, gap):
@@ -670,6 +763,8 @@ def _explain_lines(plan, layers, depth_order, energy, gap):
         raw = ", ".join(f"{n}×{n}" for n in layer.sizes_in)
         blur_text = (f"FFT grid {layer.fft_shape[0]}×{layer.fft_shape[1]}"
                      if layer.fft_shape else "1×1, no FFT")
+        if len(layer.strips) > 1:
+            blur_text += f" in {len(layer.strips)} strips of {layer.strip_rows} rows"
         yield (f"slice ΔD {sl.defocus_d:+.3f} D (k={sl.index:+d}): {sl.pixel_count} px, box "
                f"{bh}×{bw} at row {sl.box[0]}, column {sl.box[2]}; kernel {sizes} (from {raw}, "
                f"{energy:.4g} of the energy); working box {wh}×{ww}; {blur_text}")
