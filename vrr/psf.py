@@ -377,6 +377,29 @@ def _box_matrix(P: int, L: int, size: int, dtype):
     return B
 
 
+#: Multiply-adds per matrix-product call below which OpenBLAS stays on the calling thread (its
+#: SMP threshold, 65536 × GEMM_MULTITHREAD_THRESHOLD 4).
+SERIAL_MATMUL_MACS = 2**18
+
+
+def _serial_matmul(a, x):
+    """a @ x in column blocks small enough for BLAS to run each on the calling thread.
+
+    Woken OpenBLAS threads spin between calls against pocketfft's threads: at P = 350 an FFT
+    then one threaded product took 0.9 ms against 0.43 ms in blocks, and the simulation
+    benchmark's bank 10 s against 1.2 s while another process kept one of the 2 cores busy.
+    """
+    m, k = a.shape
+    n = x.shape[1]
+    step = max(1, SERIAL_MATMUL_MACS // max(m * k, 1))
+    if step >= n:
+        return a @ x
+    out = np.empty((m, n), dtype=np.result_type(a, x))
+    for s in range(0, n, step):
+        np.matmul(a, x[:, s:s + step], out=out[:, s:s + step])
+    return out
+
+
 def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, workers, ctype):
     """The window (size², float64, sum 1) and its energy fraction for one pupil field.
 
@@ -422,7 +445,7 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
         # P ≥ 2·mp − 1 holds the whole OTF unaliased; the pixel box multiplies it by sinc(f/L).
         if size <= MATRIX_INTEGRATION_PER_LOG2 * math.log2(P):
             B = _box_matrix(P, L, size, intensity.dtype)
-            window = (B @ intensity) @ B.T
+            window = _serial_matmul(_serial_matmul(B, intensity), B.T)
             total = float(intensity.sum(dtype=np.float64)) * (L / P) ** 2 * energy_scale
         else:
             # Sampling the box-averaged intensity at pixel centres (every q-th fine sample) folds
