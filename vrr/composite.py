@@ -111,6 +111,7 @@ Memory
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from collections import OrderedDict, deque
@@ -291,6 +292,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         queue: deque = deque()  # strips submitted: (layer index, strip, future)
         next_layer, next_strip = 0, 0
         ahead = threads + 1 if threads > 1 else 1  # strips submitted, not yet composited
+        occluded = None  # bounding box of the occluders' coverage laid so far
 
         def fill():
             nonlocal next_layer, next_strip
@@ -315,6 +317,9 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 _, (r0, r1, c0, c1), cover, occl = pending.popleft()
                 summed[:, r0:r1, c0:c1] += cover
                 np.maximum(surface[r0:r1, c0:c1], occl, out=surface[r0:r1, c0:c1])
+                occluded = (r0, r1, c0, c1) if occluded is None else (
+                    min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
+                    max(occluded[3], c1))
             r0, r1, c0, c1 = layer.out
             if layer.occludes:  # its blurred weights and occluding coverage, summed over strips
                 keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
@@ -324,19 +329,24 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 j, (a, b), future = queue.popleft()
                 parts, occl = future.result()
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
+                # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
+                part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
                 visible = None
                 for c, colour_c, cover in parts:
                     w = 0 if shared_kernel else c
-                    if visible is None or not shared_kernel:
-                        visible = np.maximum(summed[(w,) + box], surface[box])
+                    if part is not None and (visible is None or not shared_kernel):
+                        there, local = part
+                        visible = np.maximum(summed[(w,) + there], surface[there])
                         np.minimum(visible, 1.0, out=visible)
                         np.subtract(1.0, visible, out=visible)
-                    colour_c *= visible
+                    if part is not None:
+                        colour_c[local] *= visible
                     total[(c,) + box] += colour_c
                     if cover is not None:
                         if layer.occludes:
                             keep[w, a:b] += cover
-                        cover *= visible
+                        if part is not None:
+                            cover[local] *= visible
                         weight[(w,) + box] += cover
                     del colour_c, cover
                 if layer.occludes:
@@ -356,10 +366,21 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     del weight
     # A convex combination of each channel's input values; clipping to their range removes only
     # FFT round-off (and an overshoot where a tiny weight divides it).
-    low = image.min(axis=(0, 1))[:, None, None]
-    high = image.max(axis=(0, 1))[:, None, None]
-    np.clip(total, low, high, out=total)
+    for c in range(channels):  # channel by channel: a reduction over axes (0, 1) is 8× slower
+        np.clip(total[c], image[..., c].min(), image[..., c].max(), out=total[c])
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
+
+
+def _overlap(box, other):
+    """``(frame slices, slices within box)`` of the intersection of two boxes, or None."""
+    if other is None:
+        return None
+    r0, r1 = max(box[0], other[0]), min(box[1], other[1])
+    c0, c1 = max(box[2], other[2]), min(box[3], other[3])
+    if r1 <= r0 or c1 <= c0:
+        return None
+    return ((slice(r0, r1), slice(c0, c1)),
+            (slice(r0 - box[0], r1 - box[0]), slice(c0 - box[2], c1 - box[2])))
 
 
 def _threads(workers, layers: int) -> int:
@@ -546,19 +567,22 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     padded = np.empty((channels + layer.cover_planes, r1 - r0 + top + bottom,
                        c1 - c0 + left + right), dtype=np.float32)
     planes = padded[:, top:top + r1 - r0, left:left + c1 - c0]  # the working box in it
-    behind = here - farthest[r0:r1, c0:c1]  # > 0: the pixel lies wholly nearer than this slice
-    hidden = behind > gap_steps
-    nearer = behind > 0
-    within = nearer & ~hidden
-    del nearer
-    if hidden.any() or (layer.occludes and within.any()):
+    # A pixel whose farthest slice is nearer than this one lies wholly in front of it; by more
+    # than the gap (in whole steps: farness is an integer), it hides this slice there.
+    hide_below = here - math.floor(gap_steps)
+    far_w = farthest[r0:r1, c0:c1]
+    hidden = far_w < hide_below
+    any_hidden = bool(hidden.any())
+    within = (far_w < here) & ~hidden if layer.occludes else None
+    any_within = layer.occludes and bool(within.any())
+    if any_hidden or any_within:
         # The search box, and the working box's place in it.
         search = _grow(layer.work, layer.margin, (height, width))
-        behind_e = here - farthest[search[0]:search[1], search[2]:search[3]]
+        far_e = farthest[search[0]:search[1], search[2]:search[3]]
         weight_e = layer.slice.weight_map(search)
-    if hidden.any():
+    if any_hidden:
         planes[:channels + 1] = _nearest_fill(
-            lambda box: _premultiplied(image, weight_e, search, box), behind_e > gap_steps,
+            lambda box: _premultiplied(image, weight_e, search, box), far_e < hide_below,
             search, layer.work, layer.margin)
     else:
         planes[channels] = layer.slice.weight_map(layer.work)
@@ -566,18 +590,18 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
                     out=planes[:channels])
     if layer.occludes:
         occluding = planes[channels + 1]
-        occluding[...] = planes[channels]
+        np.copyto(occluding, planes[channels])
         # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
-        occluding[planes[channels] >= 0.5] = 1.0
-        if within.any():
+        np.copyto(occluding, 1.0, where=planes[channels] >= 0.5)
+        if any_within:
             def present(box):
                 e0, e1, f0, f1 = (box[0] - search[0], box[1] - search[0], box[2] - search[2],
                                   box[3] - search[2])
                 return (weight_e[None, e0:e1, f0:f1] > 0).astype(np.float32)
 
-            continued = _nearest_fill(present, behind_e > 0, search, layer.work, layer.margin,
+            continued = _nearest_fill(present, far_e < here, search, layer.work, layer.margin,
                                       where=within)[0]
-            occluding[within] = continued[within]
+            np.copyto(occluding, continued, where=within)
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
         rows = padded.shape[1]
         padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]
