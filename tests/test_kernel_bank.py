@@ -192,3 +192,21 @@ def test_box_matrix_integrates_a_band_limited_intensity_exactly():
     np.testing.assert_allclose((Bfull @ intensity @ Bfull.T).sum(),
                                (L / P) ** 2 * intensity.sum(), rtol=1e-12, atol=0)
 
+
+
+def test_wavefront_gradient_matches_the_mode_by_mode_derivatives(eye):
+    # the bank sizes every PSF from these slopes (vrr.psf._gradient_extent)
+    from vrr.zernike import wavefront, wavefront_gradient
+
+    rng = np.random.default_rng(3)  # seed 3: any points in the unit square
+    x, y = rng.uniform(-1, 1, (2, 4, 5, 6))  # n-dimensional input keeps its shape
+    for c in (eye.coefficients_um, rng.standard_normal(66)):
+        _, gx, gy = wavefront(c, x, y, derivatives=True)
+        hx, hy = wavefront_gradient(c, x, y)
+        assert hx.shape == x.shape and hy.shape == x.shape
+        scale = max(np.abs(gx).max(), np.abs(gy).max())
+        np.testing.assert_allclose(hx, gx, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(hy, gy, rtol=0, atol=1e-12 * scale)
+    hx, hy = wavefront_gradient(eye.coefficients_um, [0.1, np.nan], [0.2, 0.3])
+    assert np.isfinite(hx[0]) and np.isnan(hx[1]) and np.isnan(hy[1])
+    assert not np.any(wavefront_gradient([0.0, 0.0], x, y)[0])

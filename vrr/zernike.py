@@ -339,6 +339,47 @@ def wavefront_grid(coefficients, xs, ys):
     return Ty @ B.T @ Tx.T
 
 
+def wavefront_gradient(coefficients, x, y):
+    """∂W/∂x and ∂W/∂y of W = Σ c_j Z_j at scattered normalised points, per unit coordinate.
+
+    The same numbers as :func:`wavefront` with ``derivatives=True`` (to round-off), through the
+    exact Chebyshev tensor form of :func:`wavefront_grid`: O(order²) per point instead of a
+    basis of every mode (a 5 400-point check grid at order 10: ~0.3 ms against ~5 ms).
+
+    Parameters
+    ----------
+    coefficients : array_like
+        OSA coefficients (any unit, e.g. µm).
+    x, y : array_like
+        Pupil coordinates normalised to the pupil radius (|x|, |y| ≤ ~1 for accuracy).
+
+    Returns
+    -------
+    dWdx, dWdy : ndarray, the broadcast shape of x and y
+    """
+    c = np.ascontiguousarray(coefficients, dtype=float).ravel()
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    shape = x.shape
+    if not np.any(c) or x.size == 0:
+        return np.zeros(shape), np.zeros(shape)
+    B = _chebyshev_tensor(c.tobytes())  # B[p, q]: T_p(x)·T_q(y)
+    n = B.shape[0] - 1
+    if n == 0:
+        return np.zeros(shape), np.zeros(shape)
+    cheb = np.polynomial.chebyshev
+    Tx = cheb.chebvander(x.ravel(), n)
+    Ty = cheb.chebvander(y.ravel(), n)
+    Bx, By = cheb.chebder(B, axis=0), cheb.chebder(B, axis=1)
+    gx, gy = np.empty(x.size), np.empty(x.size)
+    # Row blocks of ≤ 2¹⁸ multiply-adds keep OpenBLAS on the calling thread (vrr.psf explains).
+    step = max(1, 2**18 // B.size)
+    for s in range(0, x.size, step):
+        tx, ty = Tx[s:s + step], Ty[s:s + step]
+        gx[s:s + step] = np.einsum("iq,iq->i", tx[:, :n] @ Bx, ty)
+        gy[s:s + step] = np.einsum("iq,iq->i", tx @ By, ty[:, :n])
+    return gx.reshape(shape), gy.reshape(shape)
+
+
 @lru_cache(maxsize=32)
 def _disc_quadrature(max_order):
     """Nodes and weights that integrate products of Zernikes through ``max_order`` exactly.
