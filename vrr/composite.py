@@ -98,15 +98,32 @@ Kernels
     channel, never for an empty slice. Each kernel is cropped to the smallest centred odd square
     holding ``crop_energy`` of its energy and renormalised to sum 1 (:func:`vrr.blur.crop_kernel`),
     so the energy of the cut tails is spread over the kept kernel and brightness is preserved; a
-    kernel that crops to 1×1 is no blur and costs no FFT.
+    kernel that crops to 1×1 is no blur and costs no FFT. The occluding coverage ω is blurred
+    with the mean of the channels' kernels: it only decides what a surface hides behind it, so one
+    transform serves all channels (the weights, which normalise, keep each channel's own kernel,
+    and a white world stays white).
+
+Strips and threads
+    A slice's blur is computed in strips of rows of its (edge-padded) planes: each strip is
+    blurred on its own, zero outside, and the strips' outputs, which overlap by the kernel's
+    half-width, are added (overlap-add; linearity makes the sum the slice's blur, equal to one
+    transform of the whole to float32 round-off). Strips hold about :data:`STRIP_GRID_PX` grid
+    pixels, so a large slice splits into several and a thin one is one strip. They are the units
+    of work: with ``workers`` = −1 (or n > 1) the strips, and the fills of the next slice's hidden
+    parts, run on all cores, one thread per FFT, while the main thread composites them in depth
+    order. Strips depend on the slice alone, so the result is bit-identical for any number of
+    threads.
 
 Memory
-    Per slice, memory is proportional to its working box; the render also holds H×W×C sums,
-    weights and occluder coverages, and the blurred coverages of the slices within the gap of the
-    current one.
-    ``max_memory_bytes`` bounds one slice's FFT buffers; a slice that needs more is refused with
-    :class:`vrr.errors.VrrInputError` before any blurring starts. Splitting a slice into tiles to
-    fit a budget is not implemented yet.
+    The render holds H×W×C sums and weights, H×W×C occluder coverages and one H×W occluding
+    coverage (float32), the farness map (int16) and the slice plan (8 bytes per pixel and slice
+    it is on, freed slice by slice as the render goes); per slice, its planes over the working
+    box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids; and the
+    blurred coverages of the slices within the gap of the current one. ``max_memory_bytes``
+    bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
+    and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
+    before any blurring starts (tile the frame instead: :func:`vrr.simulate.render_tiled`).
+    benchmarks/simulate.py measures the peak (about 6–8× the RGB-D scene's float32 size at 1 MP).
 """
 
 from __future__ import annotations
@@ -189,9 +206,11 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     crop_energy : float
         Fraction of each kernel's energy kept when cropping it, in (0, 1].
     workers : int or None
-        scipy.fft threads (None: scipy's default; −1: all cores).
+        Cores: None, one (scipy.fft's default); −1, all; n, n. With more than one, strips of
+        slices are blurred side by side, one scipy.fft thread each (same result).
     max_memory_bytes : int or None
-        Budget for one slice's FFT buffers, bytes (the CLI's ``--max-memory-gb``); None: no limit.
+        Budget for one slice's planes plus one strip's FFT buffers, bytes (the CLI's
+        ``--max-memory-gb``); None: no limit. Strips are made thinner to fit it.
     progress : callable ``(done, total)`` or None
         Called after each slice is composited.
     explain : callable ``(line: str)`` or None
@@ -205,8 +224,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     Raises
     ------
     VrrInputError
-        A bad image, map, option or kernel (naming it), or a slice whose FFT buffers exceed
-        ``max_memory_bytes``; raised before any blurring starts.
+        A bad image, map, option or kernel (naming it), or a slice whose planes and thinnest
+        strips exceed ``max_memory_bytes``; raised before any blurring starts.
     """
     image, defocus = _check_inputs(rgb, defocus_d)
     if not callable(kernel_for):
@@ -328,6 +347,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 fill()
                 j, (a, b), future = queue.popleft()
                 parts, occl = future.result()
+                del future  # it holds the strip's planes until dropped
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
                 # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
                 part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
