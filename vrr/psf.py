@@ -78,18 +78,24 @@ def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
     """
     r = pupil_mm / 2.0
     h = int(math.ceil(r / dx_mm + 0.5)) + 1
-    xs = np.arange(-h, h + 1) * dx_mm
-    X, Y = xs[None, :], -xs[:, None]  # row 0 at +y
-    dist = np.hypot(X, Y)
-    amp = (dist <= r).astype(float)
+    # One quadrant (|x|, |y| = k·dx, k = 0 … h), mirrored: the samples and the 7 × 7 sub-sample
+    # offsets are symmetric to the bit, so every cell gets the same value as on the full grid,
+    # for a quarter of the hypot calls (0.88 → 0.30 ms at 155 samples across).
+    k = np.arange(h + 1) * dx_mm
+    dist = np.hypot(k[None, :], k[:, None])  # [i, j]: |y| = k[i], |x| = k[j]
+    quad = (dist <= r).astype(float)
     edge = np.abs(dist - r) < 0.75 * dx_mm
     if np.any(edge):
         sub = (np.arange(7) - 3) / 7.0 * dx_mm
         sx, sy = np.meshgrid(sub, sub)
         er, ec = np.nonzero(edge)
-        ex = xs[ec][:, None] + sx.ravel()[None, :]
-        ey = -xs[er][:, None] + sy.ravel()[None, :]
-        amp[er, ec] = np.mean(np.hypot(ex, ey) <= r, axis=1)
+        ex = k[ec][:, None] + sx.ravel()[None, :]
+        ey = k[er][:, None] + sy.ravel()[None, :]
+        quad[er, ec] = np.count_nonzero(np.hypot(ex, ey) <= r, axis=1) / sx.size
+    fold = np.abs(np.arange(-h, h + 1))  # row 0 = +y and column 0 = −x alike: |index − h|
+    amp = quad[np.ix_(fold, fold)]
+    xs = np.arange(-h, h + 1) * dx_mm
+    X, Y = xs[None, :], -xs[:, None]
     f = amp
     if sce_rho is None:
         a = f
@@ -199,9 +205,13 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
     """Choose the period L (pixels), the pupil spacing and the fine-grid factor q for one PSF."""
     a = pixel_arcmin * ARCMIN
     lam_mm = wavelength_nm * 1e-6
-    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d) * 1e-3
-    g_spot = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=defocus_d,
-                                       fraction=SPOT_FRACTION) * 1e-3
+    # both half-widths of geometric_half_width_mrad from one pass over the check grid
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    x, y, gx, gy, n_area = _gradient_extent(c.tobytes(), float(pupil_mm))
+    d = float(defocus_d)
+    spot = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
+    g = float(spot.max()) * 1e-3
+    g_spot = float(np.quantile(spot[:n_area], SPOT_FRACTION)) * 1e-3
     field_needed = 2.0 * g_spot + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
     if size * a < field_needed * (1 - 1e-9):
         need = required_size(coefficients_um, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
