@@ -31,7 +31,10 @@ Energy: the returned window sums to 1; when it holds less than 99 % of the PSF's
 from __future__ import annotations
 
 import math
+import os
+import threading
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import numpy as np
@@ -200,6 +203,11 @@ def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, def
     return max(1, n + (1 - n % 2))
 
 
+def _buffer_bytes(P, mp):
+    """Bytes of FFT buffers one PSF holds at a time (P² fine grid, mp² pupil), generously."""
+    return 48 * P * P + 40 * mp * mp
+
+
 def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d, integrate,
           max_memory_bytes):
     """Choose the period L (pixels), the pupil spacing and the fine-grid factor q for one PSF."""
@@ -235,7 +243,7 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
             P = q * L
     else:
         q, P = 1, L
-    need_bytes = 48 * P * P + 40 * mp * mp
+    need_bytes = _buffer_bytes(P, mp)
     budget = DEFAULT_MAX_MEMORY_BYTES if max_memory_bytes is None else max_memory_bytes
     if need_bytes > budget:
         raise SamplingError(
@@ -335,23 +343,26 @@ def _warn_truncation(energy, size, pixel_arcmin, stacklevel):
 
 
 def _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, defoci, sce_rho, integrate,
-               max_memory_bytes, workers, ctype, fields):
+               max_memory_bytes, workers, ctype, fields, plans=None):
     """PSFs (n, size, size; ISETBio view) and energy fractions of one wavelength's coefficients.
 
     ``fields`` maps a pupil spacing (mm) to its pupil function (:func:`_pupil_field`) and is
     filled in: a caller that keeps it pays one exponential over the disc per spacing, not per
-    defocus (only the spacing changes with the period L, which grows with the blur).
+    defocus (only the spacing changes with the period L, which grows with the blur). ``plans``:
+    the :func:`_plan` of each defocus, if the caller has made them.
     """
     key = c.tobytes()
     out = np.empty((len(defoci), size, size))
     energy = np.empty(len(defoci))
     for i, d in enumerate(defoci):
         d = float(d)
-        L, dx, q, P, h = _plan(c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate,
-                               max_memory_bytes)
-        if dx not in fields:
-            fields[dx] = _pupil_field(key, pupil_mm, wavelength_nm, dx, sce_rho, ctype)
-        h, field, scale = fields[dx]
+        L, dx, q, P, h = plans[i] if plans is not None else _plan(
+            c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate, max_memory_bytes)
+        entry = fields.get(dx)
+        if entry is None:
+            entry = _pupil_field(key, pupil_mm, wavelength_nm, dx, sce_rho, ctype)
+            fields[dx] = entry
+        h, field, scale = entry
         factor = _defocus_factor(d, wavelength_nm, dx, h, ctype) if d != 0 else None
         out[i], energy[i] = _psf_window(field, h, scale, factor, size, L, q, P, integrate,
                                         workers, ctype)
@@ -520,6 +531,7 @@ class PsfBank:
         self.view, self.integrate = view, bool(integrate)
         self._fields: dict = {}  # (wavelength index, pupil spacing mm) → _pupil_field, LRU order
         self._field_bytes = 0
+        self._lock = threading.Lock()  # wavelengths run in threads (psfs)
         self.precision = precision
         self.workers, self.max_memory_bytes = workers, max_memory_bytes
         self.cache_bytes = DEFAULT_FIELD_CACHE_BYTES if cache_bytes is None else int(cache_bytes)
@@ -545,6 +557,12 @@ class PsfBank:
             self._fields.clear()
             self._field_bytes = 0
 
+    def _threads(self) -> int:
+        """Threads ``workers`` asks for (scipy.fft's convention: None or −1 all cores)."""
+        cores = os.cpu_count() or 1
+        w = -1 if self.workers is None else int(self.workers)
+        return w if w > 0 else max(1, cores + 1 + w)
+
     def required_size(self, defocus_d, margin=TAIL_MARGIN) -> int:
         """Smallest odd size (pixels) that holds every wavelength's PSF at these defoci (D)."""
         dd = np.atleast_1d(_checked_defocus(defocus_d)).ravel()
@@ -564,24 +582,54 @@ class PsfBank:
         if int(size) != size or size < 1:
             raise VrrInputError(f"`size` must be a positive whole number of pixels; got {size}")
         size = int(size)
-        out = np.empty((dd.size, self.wavelengths_nm.size, size, size))
-        energy = np.empty((dd.size, self.wavelengths_nm.size))
-        for k, (c, w) in enumerate(zip(self.coefficients, self.wavelengths_nm, strict=True)):
-            fields = _FieldView(self, k)
-            out[:, k], energy[:, k] = _psf_stack(
-                c, self.pupil_mm, w, self.pixel_arcmin, size, dd, self.sce_rho[k],
-                self.integrate, self.max_memory_bytes, self.workers, self.ctype, fields)
+        n_w = self.wavelengths_nm.size
+        out = np.empty((dd.size, n_w, size, size))
+        energy = np.empty((dd.size, n_w))
+        # Plans first, here: a request that cannot be sampled fails before any work starts.
+        plans = [[_plan(c, self.pupil_mm, w, self.pixel_arcmin, size, float(d), self.integrate,
+                        self.max_memory_bytes) for d in dd]
+                 for c, w in zip(self.coefficients, self.wavelengths_nm, strict=True)]
+        peak = max(_buffer_bytes(p[3], 2 * p[4] + 1) for row in plans for p in row)
+        budget = (DEFAULT_MAX_MEMORY_BYTES if self.max_memory_bytes is None
+                  else self.max_memory_bytes)
+        # Wavelengths run in parallel threads, one FFT thread each (each thread holds one PSF's
+        # buffers, so no more threads than the budget holds): small PSFs leave pocketfft's
+        # threads idle and most of a PSF's numpy passes release the GIL (the simulation
+        # benchmark's bank on 2 cores: 1.12 → 0.71 s).
+        threads = max(1, min(self._threads(), n_w, int(budget // peak)))
+
+        def one(k):
+            return _psf_stack(self.coefficients[k], self.pupil_mm, self.wavelengths_nm[k],
+                              self.pixel_arcmin, size, dd, self.sce_rho[k], self.integrate,
+                              self.max_memory_bytes, self.workers if threads == 1 else 1,
+                              self.ctype, _FieldView(self, k), plans[k])
+
+        if threads == 1:
+            results = [one(k) for k in range(n_w)]
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                results = list(pool.map(one, range(n_w)))
+        for k, (o, e) in enumerate(results):
+            out[:, k], energy[:, k] = o, e
         _warn_truncation(energy, size, self.pixel_arcmin, 2)
         if self.view == "patient":
             out = np.ascontiguousarray(out[:, :, ::-1, :])
         return out
 
     def _keep(self, key, value):
-        self._fields[key] = value
-        self._field_bytes += value[1].nbytes
-        while self._field_bytes > self.cache_bytes and len(self._fields) > 1:
-            oldest = next(iter(self._fields))
-            self._field_bytes -= self._fields.pop(oldest)[1].nbytes
+        with self._lock:
+            self._fields[key] = value
+            self._field_bytes += value[1].nbytes
+            while self._field_bytes > self.cache_bytes and len(self._fields) > 1:
+                oldest = next(iter(self._fields))
+                self._field_bytes -= self._fields.pop(oldest)[1].nbytes
+
+    def _get(self, key):
+        with self._lock:
+            value = self._fields.pop(key, None)
+            if value is not None:
+                self._fields[key] = value  # re-inserted: most recently used last
+            return value
 
 
 class _FieldView:
@@ -590,14 +638,8 @@ class _FieldView:
     def __init__(self, bank, k):
         self.bank, self.k = bank, k
 
-    def __contains__(self, dx):
-        return (self.k, dx) in self.bank._fields
-
-    def __getitem__(self, dx):
-        fields = self.bank._fields
-        value = fields.pop((self.k, dx))  # re-inserted: most recently used last
-        fields[(self.k, dx)] = value
-        return value
+    def get(self, dx):
+        return self.bank._get((self.k, dx))
 
     def __setitem__(self, dx, value):
         self.bank._keep((self.k, dx), value)
