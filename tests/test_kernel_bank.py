@@ -90,7 +90,7 @@ def test_matrix_and_spectral_pixel_integration_agree(eye, monkeypatch):
     kw = dict(pupil_mm=PUPIL_MM, wavelength_nm=550.0, pixel_arcmin=PITCH_ARCMIN, size=21,
               defocus_d=[-0.5, 0.25], return_energy=True)
     matrix, e_matrix = psf_from_coefficients(c, **kw)
-    monkeypatch.setattr(vpsf, "MATRIX_INTEGRATION_PER_LOG2", 0.0)  # always the OTF × sinc route
+    monkeypatch.setattr(vpsf, "MATRIX_INTEGRATION_MAX_ELEMENTS", 0)  # always the OTF × sinc route
     spectral, e_spectral = psf_from_coefficients(c, **kw)
     assert _peak_error(matrix, spectral) < DOUBLE_TOL
     np.testing.assert_allclose(e_matrix, e_spectral, rtol=1e-12, atol=0)

@@ -14,7 +14,12 @@ period covers the field). Then the DFT of the pupil lands exactly on the pixel c
 - *pixel-integrated* PSFs (the default: each pixel holds the energy over its area, so the kernel
   convolves an image at that pixel pitch) come from the intensity on a q-times finer grid whose
   spectrum holds the whole OTF unaliased: the OTF is multiplied by the pixel's sinc and the result
-  is sampled at the pixel centres. Exact, not an oversample-and-bin approximation.
+  is sampled at the pixel centres. Exact, not an oversample-and-bin approximation. For small
+  windows the same linear map is applied as two products with the fine grid's box kernel.
+
+A bank of PSFs (:class:`PsfBank`: defocus × wavelength, what ``vrr simulate`` asks slice by
+slice) keeps each wavelength's pupil function per pupil spacing: a defocus only multiplies it by a
+separable factor, so a further slice costs its FFTs.
 
 Sampling rules enforced (:class:`~vrr.errors.SamplingError` when a request cannot be met):
 
@@ -99,14 +104,13 @@ def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
     amp = quad[np.ix_(fold, fold)]
     xs = np.arange(-h, h + 1) * dx_mm
     X, Y = xs[None, :], -xs[:, None]
-    f = amp
     if sce_rho is None:
-        a = f
-        energy_scale = float(np.sum(f) / np.sum(a * a))
+        a = amp
+        energy_scale = float(np.sum(amp) / np.sum(a * a))
     else:
         apod = 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y))
-        a = f * apod
-        energy_scale = float(np.sum(f * apod**2) / np.sum(a * a))
+        a = amp * apod
+        energy_scale = float(np.sum(amp * apod**2) / np.sum(a * a))
     # The grey edge carries the continuous pupil's field at low angles (Σ f·A), but only Σ f²A²
     # of its energy: the rest, the sharp edge's scatter, lies beyond the period. Totals are
     # therefore scaled to the continuous pupil's energy Σ f·A² (this makes the encircled energy
@@ -369,12 +373,12 @@ def _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, defoci, sce_rho, 
     return out, energy
 
 
-#: Pixel integration by two small matrix products with the fine grid's box kernel (size × P)
-#: instead of the OTF's transform (P²): the same linear map, so the same numbers to round-off.
-#: It pays while size·P² multiply-adds cost less than the P² log₂ P transform and its passes,
-#: i.e. below about this many output pixels per log₂ P (matrix 0.04 ms against 0.5 ms for
-#: the spectral route at 21 px, P = 300; even at 257 px, P = 1650; benchmarks/README.md).
-MATRIX_INTEGRATION_PER_LOG2 = 4.0
+#: Pixel integration by two products with the fine grid's box kernel B (size × P) instead of the
+#: OTF's transform (P²): the same linear map, so the same numbers to round-off. Used while B has
+#: at most this many elements, i.e. ≥ 8 columns per serial BLAS block (:func:`_serial_matmul`).
+#: Measured per complex64 PSF (2-core Xeon): 25 px, P = 294: 2.3 against 2.9 ms; 81 px, P = 243:
+#: 1.3 against 2.0 ms; beyond it the blocks thin out (25 px, P = 1350: 36 against 29 ms).
+MATRIX_INTEGRATION_MAX_ELEMENTS = 2**15
 
 
 @lru_cache(maxsize=32)
@@ -459,7 +463,7 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
         intensity += U.imag**2
         del U
         # P ≥ 2·mp − 1 holds the whole OTF unaliased; the pixel box multiplies it by sinc(f/L).
-        if size <= MATRIX_INTEGRATION_PER_LOG2 * math.log2(P):
+        if size * P <= MATRIX_INTEGRATION_MAX_ELEMENTS:
             B = _box_matrix(P, L, size, intensity.dtype)
             window = _serial_matmul(_serial_matmul(B, intensity), B.T)
             total = float(intensity.sum(dtype=np.float64)) * (L / P) ** 2 * energy_scale
