@@ -319,6 +319,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 layer = order[next_layer]
                 if next_layer not in planes_f:
                     planes_f[next_layer] = pool.submit(planes_of, layer)
+                if queue and not planes_f[next_layer].done():
+                    break  # composite what is done rather than wait for the next fill
                 planes = planes_f[next_layer].result()
                 if threads > 1 and next_layer + 1 < len(order) and next_layer + 1 not in planes_f:
                     # the next layer's fill runs while this one's strips are blurred
