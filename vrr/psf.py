@@ -500,8 +500,9 @@ class PsfBank:
     (the pupil is rescaled once; the wavelengths differ only in their chromatic c₂⁰), and, per
     wavelength and pupil spacing, the pupil function A·exp(−2πi·W/λ) — a defocus only multiplies
     it by a separable factor. So a request for another defocus (a render asks slice by slice)
-    costs its FFTs, not a new pupil. The numbers are those of :func:`psf_from_coefficients` with
-    the same coefficients, to round-off.
+    costs its FFTs, not a new pupil. The wavelengths of a request run in parallel threads (as
+    many as ``workers`` and the memory budget allow). The numbers are those of
+    :func:`psf_from_coefficients` with the same coefficients, to round-off.
 
     Parameters
     ----------

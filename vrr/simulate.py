@@ -192,8 +192,9 @@ class _KernelBank:
     """Patient-view kernels per slice, computed on first request for all channels of a slice.
 
     One :class:`vrr.psf.PsfBank` serves every slice, so each wavelength's coefficients and pupil
-    functions are built once and a slice costs its FFTs (the benchmark scene's 20 slices × 31
-    wavelengths: 2.4 s → see the commit log). ``precompute`` takes a list of defoci up front.
+    functions are built once and a slice costs its FFTs (benchmarks/simulate.py's 20 slices × 31
+    wavelengths on 2 cores: 3.2 s with a fresh psf_bank per slice, 0.8 s). ``precompute`` takes
+    a list of slice defoci up front.
     """
 
     def __init__(self, eye, *, pupil_mm, pixel_arcmin, weights, wavelengths_nm, lca, keep_tilt,
