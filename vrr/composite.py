@@ -751,19 +751,21 @@ def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, sh
     soft = _blurred_channels(layer, channels, shared)
     weight_spec = blur.image_spectrum(image[channels], shape, workers=workers)
     parts = []
+    def inverse(spec):  # the strip's window, as its own array (the grid is let go)
+        return np.array(blur.spectrum_to_image(spec, shape, out_start=out_start,
+                                               out_shape=out_shape, workers=workers))
+
     for i, c in enumerate(soft):
         kspec = spectra(layer, c, shape)
-        with_weight = not shared or i == 0
-        products = np.empty((1 + with_weight,) + weight_spec.shape, dtype=weight_spec.dtype)
-        products[0] = blur.image_spectrum(image[c], shape, workers=workers)
-        products[0] *= kspec
-        if with_weight:
-            np.multiply(weight_spec, kspec, out=products[1])
-        out = blur.spectrum_to_image(products, shape, out_start=out_start, out_shape=out_shape,
-                                     workers=workers)
-        del products
-        parts.append((c, np.array(out[0]), np.array(out[1]) if with_weight else None))
-        del out
+        spec = blur.image_spectrum(image[c], shape, workers=workers)
+        spec *= kspec
+        colour = inverse(spec)
+        cover = None
+        if not shared or i == 0:
+            np.multiply(weight_spec, kspec, out=spec)
+            cover = inverse(spec)
+        del spec
+        parts.append((c, colour, cover))
     del weight_spec
     sharp = [c for c in range(channels) if c not in soft]
     if sharp:  # 1×1 kernels in some channels: their own rows of the strip pass through
