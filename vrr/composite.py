@@ -98,10 +98,12 @@ Kernels
     channel, never for an empty slice. Each kernel is cropped to the smallest centred odd square
     holding ``crop_energy`` of its energy and renormalised to sum 1 (:func:`vrr.blur.crop_kernel`),
     so the energy of the cut tails is spread over the kept kernel and brightness is preserved; a
-    kernel that crops to 1×1 is no blur and costs no FFT. The occluding coverage ω is blurred
-    with the mean of the channels' kernels: it only decides what a surface hides behind it, so one
-    transform serves all channels (the weights, which normalise, keep each channel's own kernel,
-    and a white world stays white).
+    kernel that crops to 1×1 is no blur and costs no FFT. Each channel's kernel blurs its colour,
+    the weight and (for a slice that occludes) the occluding excess ω − α, whose blur added to the
+    weight's is the blurred occluding coverage: 1 + (2 or 3)·C transforms of a strip, of which the
+    colour-only floor has 2·C. One shared kernel (the channels' mean) for ω was tried and
+    rejected: near an in-focus occluder split between two slices it spread the excess as wide as
+    the widest channel's blur and cost 0.6 dB on the accuracy study's sharp-occluder scene.
 
 Strips and threads
     A slice's blur is computed in strips of rows of its (edge-padded) planes: each strip is
@@ -163,9 +165,9 @@ class _Layer:
     out: tuple[int, int, int, int]   # working box grown by the radius: where the blur lands
     pads: tuple[int, int, int, int]  # edge replication on frame sides: top, bottom, left, right
     occludes: bool = False           # some slice lies farther than it by more than the gap
-    mean_kernel: np.ndarray | None = None  # the channels' kernels averaged (occluding coverage)
     fft_shape: tuple[int, int] | None = None   # one strip's FFT grid
     fft_bytes: int = 0               # planes plus one strip's FFT buffers
+    strip_bytes: int = 0             # one strip in flight: its FFT buffers and blurred planes
     strip_rows: int = 0              # input rows of the edge-padded planes per strip
     strips: list = field(default_factory=list)  # (first, last) output rows of each, out box
 
@@ -278,15 +280,15 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         flat[layer.slice.pixels] = sign * layer.slice.index
     del plan, far_to_near, flat  # each layer keeps its slice until its planes are made
 
-    # Accumulators, channel planes first. Weights and occluder coverage are per channel (each
-    # channel's kernel spreads them differently) unless one kernel serves every channel; the
-    # occluding coverage of surfaces is blurred with the channels' mean kernel (it only decides
-    # what a surface hides, and a white world stays white whatever it is).
+    # Accumulators, channel planes first. Weights and occluder coverages are per channel (each
+    # channel's kernel spreads them differently) unless one kernel serves every channel. The
+    # occluding coverage ω = α + (ω − α) is blurred as B_c(α), which the weights already have,
+    # plus the excess ω − α (zero wherever ω = α).
     cover_planes = 1 if shared_kernel else channels
     total = np.zeros((channels, height, width), np.float32)        # Σ V·B(a·c)
     weight = np.zeros((cover_planes, height, width), np.float32)   # Σ V·B(a)
     summed = np.zeros((cover_planes, height, width), np.float32)   # Σ B(weight) of occluders
-    surface = np.zeros((height, width), np.float32)                # max B(occluding coverage)
+    surface = np.zeros((cover_planes, height, width), np.float32)  # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
 
     threads = _threads(workers, len(layers))
@@ -311,12 +313,16 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         queue: deque = deque()  # strips submitted: (layer index, strip, future)
         next_layer, next_strip = 0, 0
         ahead = threads + 1 if threads > 1 else 1  # strips submitted, not yet composited
+        flight = 4 * height * width * channels  # bytes those may hold (one would exceed it)
         occluded = None  # bounding box of the occluders' coverage laid so far
 
         def fill():
             nonlocal next_layer, next_strip
             while next_layer < len(order) and len(queue) < ahead:
                 layer = order[next_layer]
+                held = sum(order[q[0]].strip_bytes for q in queue)
+                if queue and held + layer.strip_bytes > flight:
+                    break  # enough memory in flight: about one RGB frame
                 if next_layer not in planes_f:
                     planes_f[next_layer] = pool.submit(planes_of, layer)
                 if queue and not planes_f[next_layer].done():
@@ -335,30 +341,31 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         for i, layer in enumerate(order):
             here = sign * layer.index
             while pending and here - pending[0][0] > gap_steps:
-                _, (r0, r1, c0, c1), cover, occl = pending.popleft()
+                _, (r0, r1, c0, c1), cover, excess = pending.popleft()
                 summed[:, r0:r1, c0:c1] += cover
-                np.maximum(surface[r0:r1, c0:c1], occl, out=surface[r0:r1, c0:c1])
+                cover += excess  # its occluding coverage, B_c(α) + B_c(ω − α) = B_c(ω)
+                np.maximum(surface[:, r0:r1, c0:c1], cover, out=surface[:, r0:r1, c0:c1])
                 occluded = (r0, r1, c0, c1) if occluded is None else (
                     min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
                     max(occluded[3], c1))
             r0, r1, c0, c1 = layer.out
-            if layer.occludes:  # its blurred weights and occluding coverage, summed over strips
+            if layer.occludes:  # its blurred weights and occluding excess, summed over strips
                 keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
-                occluding = np.zeros((r1 - r0, c1 - c0), np.float32)
+                occluding = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
             for _ in layer.strips:
                 fill()
                 j, (a, b), future = queue.popleft()
-                parts, occl = future.result()
+                parts = future.result()
                 del future  # it holds the strip's planes until dropped
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
                 # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
                 part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
                 visible = None
-                for c, colour_c, cover in parts:
+                for c, colour_c, cover, excess in parts:
                     w = 0 if shared_kernel else c
                     if part is not None and (visible is None or not shared_kernel):
                         there, local = part
-                        visible = np.maximum(summed[(w,) + there], surface[there])
+                        visible = np.maximum(summed[(w,) + there], surface[(w,) + there])
                         np.minimum(visible, 1.0, out=visible)
                         np.subtract(1.0, visible, out=visible)
                     if part is not None:
@@ -367,17 +374,16 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     if cover is not None:
                         if layer.occludes:
                             keep[w, a:b] += cover
+                            occluding[w, a:b] += excess
                         if part is not None:
                             cover[local] *= visible
                         weight[(w,) + box] += cover
-                    del colour_c, cover
-                if layer.occludes:
-                    occluding[a:b] += occl
-                del parts, occl
+                    del colour_c, cover, excess
+                del parts
             planes_f.pop(i, None)
             if layer.occludes:  # clipped once whole: the strips' FFT round-off
                 np.clip(keep, 0.0, 1.0, out=keep)
-                np.clip(occluding, 0.0, 1.0, out=occluding)
+                np.clip(occluding, 0.0, 1.0, out=occluding)  # ω − α ∈ [0, 1]
                 pending.append((here, layer.out, keep, occluding))
                 keep = occluding = None
             if progress is not None:
@@ -463,13 +469,9 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
                 raise VrrInputError(f"{what} must sum to 1 (a normalised PSF); got {total:.6g}")
             sizes.append(np.shape(raw)[0])
         radius = max(k.shape[0] // 2 for k in kernels)
-        mean = np.zeros((2 * radius + 1,) * 2, np.float32)
-        for k in kernels:
-            r = radius - k.shape[0] // 2
-            mean[r:mean.shape[0] - r, r:mean.shape[0] - r] += k / len(kernels)
         layers.append(_Layer(slice=sl, index=sl.index, kernels=kernels, sizes_in=sizes,
                              radius=radius, work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0),
-                             pads=(0, 0, 0, 0), mean_kernel=mean))
+                             pads=(0, 0, 0, 0)))
 
     boxes = np.array([layer.slice.box for layer in layers], dtype=np.int64).reshape(-1, 4)
     radii = np.array([layer.radius for layer in layers], dtype=np.int64)
@@ -525,9 +527,11 @@ def _size_fft(layer: _Layer, channels: int, shared: bool, budget: int | None = N
     rows, cols = wr1 - wr0 + top + bottom, wc1 - wc0 + left + right
     start, out_shape = _out_window(layer)
     plane_bytes = 4 * rows * cols * (channels + layer.cover_planes)
+    results = 4 * out_shape[1] * (channels + layer.cover_planes + 1)  # per output row
     if layer.radius == 0:  # no FFT: one strip, the planes are the blurred planes
         layer.strip_rows, layer.strips = rows, [(0, out_shape[0])]
         layer.fft_bytes = plane_bytes
+        layer.strip_bytes = results * out_shape[0]
         return
     r = layer.radius
     width_grid = scipy.fft.next_fast_len(cols + 2 * r, real=True)
@@ -538,6 +542,8 @@ def _size_fft(layer: _Layer, channels: int, shared: bool, budget: int | None = N
     while True:  # fast FFT lengths round the grid up: thinner strips until the budget holds
         _cut_strips(layer, rows, cols, min(want, rows), start, out_shape)
         layer.fft_bytes = plane_bytes + 4 * per_row * layer.fft_shape[0]
+        layer.strip_bytes = (4 * per_row * layer.fft_shape[0]
+                             + results * max(b - a for a, b in layer.strips))
         if budget is None or layer.fft_bytes <= budget or want == 1:
             return
         want = max(1, want * 3 // 4)
@@ -611,7 +617,7 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
         np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels],
                     out=planes[:channels])
     if layer.occludes:
-        occluding = planes[channels + 1]
+        occluding = planes[channels + 1]  # ω, then the excess ω − α
         np.copyto(occluding, planes[channels])
         # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
         np.copyto(occluding, 1.0, where=planes[channels] >= 0.5)
@@ -624,6 +630,8 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
             continued = _nearest_fill(present, far_e < here, search, layer.work, layer.margin,
                                       where=within)[0]
             np.copyto(occluding, continued, where=within)
+        np.subtract(occluding, planes[channels], out=occluding)
+        np.maximum(occluding, 0.0, out=occluding)  # ω ≥ α: a guard against round-off only
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
         rows = padded.shape[1]
         padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]
@@ -707,14 +715,13 @@ class _KernelSpectra:
         self._layers: OrderedDict = OrderedDict()  # id(layer) → {(which, shape): spectrum}
         self._lock = threading.Lock()
 
-    def __call__(self, layer: _Layer, which, shape) -> np.ndarray:
-        """Spectrum of channel ``which``'s kernel (or of the mean kernel, "mean") on ``shape``."""
-        key = (which, tuple(shape))
+    def __call__(self, layer: _Layer, channel: int, shape) -> np.ndarray:
+        """Spectrum of ``channel``'s kernel (the one kernel when shared) on ``shape``."""
+        key = (channel, tuple(shape))
         with self._lock:
             found = self._layers.get(id(layer), {}).get(key)
         if found is None:
-            kernel = (layer.mean_kernel if which == "mean"
-                      else layer.kernels[0 if self.shared else which])
+            kernel = layer.kernels[0 if self.shared else channel]
             found = blur.kernel_spectrum(kernel, shape, workers=self.workers)
             with self._lock:
                 mine = self._layers.setdefault(id(layer), {})
@@ -727,11 +734,12 @@ class _KernelSpectra:
 
 def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,
                 spectra: _KernelSpectra, workers):
-    """Strip ``index`` of a layer blurred: ``(parts, occluding)`` over its rows of the output box.
+    """Strip ``index`` of a layer blurred, over its rows of the output box.
 
-    ``parts`` is a list of ``(channel, blurred colour, blurred weight or None)`` (the weight comes
-    once, with channel 0, when ``shared``); ``occluding`` is the occluding coverage blurred with
-    the channels' mean kernel, or None when the layer occludes nothing. The strip's input rows
+    Returns a list of ``(channel, colour, weight, excess)``: the channel's blurred colour, its
+    blurred weight and (for a layer that occludes) its blurred occluding excess ω − α, each with
+    the channel's kernel; when ``shared``, weight and excess come once, with channel 0, and are
+    None after. The strip's input rows
     of ``planes`` (:func:`_layer_planes`', edge-padded) are blurred on their own, zero outside;
     the blurs of a layer's strips sum to the blur of its planes (linearity), so their outputs
     overlap by the kernel's reach and are added. Values are not clipped here (strips' sums are).
@@ -740,44 +748,46 @@ def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, sh
     a, b = layer.strips[index]
     s0 = index * layer.strip_rows
     s1 = min(s0 + layer.strip_rows, planes.shape[1])
+    extra = [channels + 1] if layer.occludes else []  # the occluding excess ω − α
     if layer.radius == 0:  # 1×1 kernels: no blur, out == work, one strip
-        parts = [(c, planes[c].copy(), planes[channels].copy() if c == 0 or not shared else None)
-                 for c in range(channels)]
-        occluding = planes[channels + 1].copy() if layer.occludes else None
-        return parts, occluding
+        parts = []
+        for c in range(channels):
+            first = c == 0 or not shared
+            weight = planes[channels].copy() if first else None
+            excess = planes[channels + 1].copy() if first and extra else None
+            parts.append((c, planes[c].copy(), weight, excess))
+        return parts
     image = planes[:, s0:s1]
     out_start, out_shape = (start_r + a - s0, start_c), (b - a, ow)
     shape = layer.fft_shape
     soft = _blurred_channels(layer, channels, shared)
-    weight_spec = blur.image_spectrum(image[channels], shape, workers=workers)
-    parts = []
+    coverage = [blur.image_spectrum(image[p], shape, workers=workers) for p in [channels] + extra]
+
     def inverse(spec):  # the strip's window, as its own array (the grid is let go)
         return np.array(blur.spectrum_to_image(spec, shape, out_start=out_start,
                                                out_shape=out_shape, workers=workers))
 
+    parts = []
     for i, c in enumerate(soft):
         kspec = spectra(layer, c, shape)
         spec = blur.image_spectrum(image[c], shape, workers=workers)
         spec *= kspec
-        colour = inverse(spec)
-        cover = None
-        if not shared or i == 0:
-            np.multiply(weight_spec, kspec, out=spec)
-            cover = inverse(spec)
+        blurred = [inverse(spec)]
+        for cover_spec in coverage if not shared or i == 0 else ():
+            np.multiply(cover_spec, kspec, out=spec)
+            blurred.append(inverse(spec))
         del spec
-        parts.append((c, colour, cover))
-    del weight_spec
+        blurred += [None] * (3 - len(blurred))
+        parts.append((c, *blurred))
+    del coverage
     sharp = [c for c in range(channels) if c not in soft]
     if sharp:  # 1×1 kernels in some channels: their own rows of the strip pass through
-        own = _own_rows(planes, sharp + [channels], s0, s1, start_r + a, b - a, start_c, ow)
-        parts.extend((c, own[i], own[-1].copy()) for i, c in enumerate(sharp))
-    occluding = None
-    if layer.occludes:
-        spec = blur.image_spectrum(image[channels + 1], shape, workers=workers)
-        spec *= spectra(layer, "mean", shape)
-        occluding = blur.spectrum_to_image(spec, shape, out_start=out_start,
-                                           out_shape=out_shape, workers=workers).copy()
-    return parts, occluding
+        own = _own_rows(planes, sharp + [channels] + extra, s0, s1, start_r + a, b - a,
+                        start_c, ow)
+        n = len(sharp)
+        parts.extend((c, own[i], own[n].copy(), own[n + 1].copy() if extra else None)
+                     for i, c in enumerate(sharp))
+    return parts
 
 
 def _own_rows(planes, which, s0, s1, t0, rows, c0, cols) -> np.ndarray:
