@@ -152,8 +152,9 @@ def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
             continue
         soft = len(_blurred_channels(layer, nc, False))
         strips = len(layer.strips)
-        per_strip = (soft + 1) + 2 * soft + (2 if layer.occludes else 0)
-        kernels = 0.5 * (soft + (1 if layer.occludes else 0))  # once per layer
+        occl = 1 if layer.occludes else 0
+        per_strip = (soft + 1 + occl) + soft * (2 + occl)  # forward, inverse
+        kernels = 0.5 * soft  # once per layer
         grid = layer.fft_shape[0] * layer.fft_shape[1]
         count += per_strip * strips + kernels
         volume += (per_strip * strips + kernels) * grid
