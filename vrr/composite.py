@@ -512,7 +512,8 @@ def _blurred_channels(layer: _Layer, channels: int, shared: bool) -> list[int]:
 
 #: Pixels of one strip's FFT grid, about: large enough that the overlap of strips (two kernel
 #: radii) costs little, small enough that a strip's buffers fit in a core's share of the cache
-#: hierarchy and that large slices split into units for every core.
+#: hierarchy and that large slices split into units for every core. A strip has at least eight
+#: kernel radii of rows (at 24 MP, with 100 px kernels, four radii made the overlap half the work).
 STRIP_GRID_PX = 2**18
 
 
@@ -536,7 +537,7 @@ def _size_fft(layer: _Layer, channels: int, shared: bool, budget: int | None = N
     r = layer.radius
     width_grid = scipy.fft.next_fast_len(cols + 2 * r, real=True)
     per_row = 4 * width_grid + 8 * (width_grid // 2 + 1)  # real + half-spectrum bytes per row
-    want = max(4 * r, STRIP_GRID_PX // width_grid - 2 * r, 1)
+    want = max(8 * r, STRIP_GRID_PX // width_grid - 2 * r, 1)  # overlap ≤ a quarter
     if budget is not None:  # buffers: weight spectrum, kernel spectrum, 2 products, 2 grids
         want = max(1, min(want, int((budget - plane_bytes) // (4 * per_row)) - 2 * r))
     while True:  # fast FFT lengths round the grid up: thinner strips until the budget holds
