@@ -596,8 +596,11 @@ def test_memory_budget_is_enforced():
                   max_memory_bytes=10**9)
 
 
-def test_a_slice_blurred_in_strips_of_rows_equals_one_blur():
-    """A budget makes a slice's blur go strip by strip (overlap-add): the same image."""
+@pytest.mark.parametrize("shared", [False, True])
+@pytest.mark.parametrize("workers", [None, -1])
+def test_a_slice_blurred_in_strips_of_rows_equals_one_blur(shared, workers):
+    """A budget makes a slice's blur go strip by strip (overlap-add): the same image, on one
+    core or several, with per-channel or shared kernels, and with a channel in focus (1×1)."""
     rng = np.random.default_rng(17)
     rgb = smooth_texture((120, 70), rng)
     defocus = np.full((120, 70), 1.0)
@@ -605,10 +608,13 @@ def test_a_slice_blurred_in_strips_of_rows_equals_one_blur():
     defocus[60:110, 30:60] = -0.75
 
     def kernel(d, c):
-        return gaussian(0.5 + 2.5 * abs(d) * (1 + 0.2 * c)) if d else IDENTITY
+        if d == 0 or (c == 1 and d < 0):
+            return IDENTITY
+        return gaussian(0.5 + 2.5 * abs(d) * (1 + 0.2 * (c or 0)))
 
-    whole, lines = render_slices(rgb, defocus, kernel), []
-    thin = render_slices(rgb, defocus, kernel, max_memory_bytes=600_000, explain=lines.append)
+    whole, lines = render_slices(rgb, defocus, kernel, shared_kernel=shared), []
+    thin = render_slices(rgb, defocus, kernel, shared_kernel=shared, workers=workers,
+                         max_memory_bytes=600_000, explain=lines.append)
     assert " strips of " in "\n".join(lines)
     np.testing.assert_allclose(thin, whole, atol=2e-6, rtol=0)
 
