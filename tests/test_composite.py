@@ -10,7 +10,6 @@ import vrr.composite
 from vrr.blur import (
     SpectrumCache,
     crop_kernel,
-    fft_buffer_bytes,
     fft_convolve,
     padded_shape,
     window,
@@ -233,11 +232,6 @@ def test_crop_kernel_refuses_bad_kernels_and_fractions():
     for energy in (0, 1.5, np.nan):
         with pytest.raises(VrrInputError, match="`crop_energy`"):
             crop_kernel(disc(1), energy=energy)
-
-
-def test_fft_buffer_bytes_grows_with_grid_and_planes():
-    assert fft_buffer_bytes((100, 100), planes=4) > fft_buffer_bytes((100, 100), planes=2)
-    assert fft_buffer_bytes((200, 100), planes=2) > fft_buffer_bytes((100, 100), planes=2)
 
 
 # --- render_slices: one plane ---------------------------------------------------------------------

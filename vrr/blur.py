@@ -289,15 +289,3 @@ def window(image, start, shape) -> np.ndarray:
     if r1 > r0 and c1 > c0:
         out[..., r0 - t0:r1 - t0, c0 - u0:c1 - u0] = img[..., r0:r1, c0:c1]
     return out
-
-
-def fft_buffer_bytes(shape, planes: int, kernels: int = 1, outputs: int | None = None) -> int:
-    """Bytes of FFT buffers for ``planes`` real planes on a ``shape`` grid.
-
-    Counts the zero-padded float32 inputs, their complex64 spectra, ``kernels`` kernel spectra, the
-    products and the float32 inverse transforms of ``outputs`` planes (default ``planes``).
-    """
-    outputs = planes if outputs is None else outputs
-    real = 4 * int(shape[0]) * int(shape[1])
-    half = 8 * int(shape[0]) * (int(shape[1]) // 2 + 1)
-    return planes * (real + half) + kernels * half + outputs * (half + real)

@@ -272,12 +272,11 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
 
     # Each pixel's farthest slice (in farness steps): slice m is hidden at a pixel whose farthest
     # slice is more than the gap nearer than m.
-    farness = [sign * layer.slice.index for layer in layers]
-    small = max(abs(min(farness)), abs(max(farness))) < 2**15 - 1
+    small = max(abs(layer.index) for layer in layers) < 2**15 - 1
     farthest = np.empty((height, width), dtype=np.int16 if small else np.int32)
     flat = farthest.reshape(-1)
     for layer in layers[::-1]:  # near to far: later (farther) slices overwrite
-        flat[layer.slice.pixels] = sign * layer.slice.index
+        flat[layer.slice.pixels] = sign * layer.index
     del plan, far_to_near, flat  # each layer keeps its slice until its planes are made
 
     # Accumulators, channel planes first. Weights and occluder coverages are per channel (each
@@ -294,7 +293,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     threads = _threads(workers, len(layers))
     fft_workers = 1 if threads > 1 else workers
     order = layers[::-1]  # near to far
-    kernels = _KernelSpectra(shared_kernel, channels, fft_workers)
+    kernels = _KernelSpectra(shared_kernel, fft_workers)
 
     def planes_of(layer):
         planes = _layer_planes(layer, image, farthest, sign * layer.index, gap_steps)
@@ -354,7 +353,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 occluding = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
             for _ in layer.strips:
                 fill()
-                j, (a, b), future = queue.popleft()
+                _, (a, b), future = queue.popleft()
                 parts = future.result()
                 del future  # it holds the strip's planes until dropped
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
@@ -711,8 +710,8 @@ class _Inline:
 class _KernelSpectra:
     """Kernel spectra of each layer on its strip grid, made once and shared by the threads."""
 
-    def __init__(self, shared: bool, channels: int, workers):
-        self.shared, self.channels, self.workers = shared, channels, workers
+    def __init__(self, shared: bool, workers):
+        self.shared, self.workers = shared, workers
         self._layers: OrderedDict = OrderedDict()  # id(layer) → {(which, shape): spectrum}
         self._lock = threading.Lock()
 
