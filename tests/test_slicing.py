@@ -1,4 +1,4 @@
-"""The slice plan: centres on multiples of the step, linear weights in diopters, sparse storage."""
+"""The slice plan: centres on multiples of the step, linear weights in diopters, compact storage."""
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ from vrr.slicing import DEPTH_ORDERS, MAX_SLICE_SPAN, plan_slices
 
 
 def dense_weights(plan):
-    """{k: H×W weight map} rebuilt from the sparse plan (tests only: small maps)."""
+    """{k: H×W weight map} rebuilt from the plan (tests only: small maps)."""
     full = (0, plan.shape[0], 0, plan.shape[1])
     return {sl.index: sl.weight_map(full) for sl in plan.slices}
 
@@ -70,11 +70,12 @@ def test_weights_sum_to_one_and_centroid_is_the_defocus(d, step):
     assert set(ks) | set(plan.skipped) == set(range(ks[0], ks[-1] + 1))
 
 
-def test_storage_is_sparse_and_cropped():
-    """Hundreds of slices over a depth ramp hold two entries per pixel in all, not H×W each."""
+def test_storage_is_one_frame_whatever_the_slices_and_boxes_are_cropped():
+    """Hundreds of slices over a depth ramp: 6 bytes per pixel in all, not H×W per slice."""
     d = np.broadcast_to(np.linspace(-20, 20, 800), (50, 800))
     plan = plan_slices(d, step_d=0.125)
     assert len(plan.slices) == 321
+    assert plan.grid.below.nbytes + plan.grid.frac.nbytes == 6 * d.size
     entries = sum(sl.weight.size for sl in plan.slices)
     assert entries <= 2 * d.size
     assert max(sl.box_shape[1] for sl in plan.slices) <= 6  # each slice a narrow column band

@@ -155,7 +155,7 @@ KERNEL_SUM_TOLERANCE = 1e-3
 class _Layer:
     """One slice's share of the work: its kernels and boxes (frame coordinates, half-open)."""
 
-    slice: Slice | None              # dropped once the layer's planes are made
+    slice: Slice
     index: int                       # the slice's k
     kernels: list[np.ndarray]        # cropped, float32, sum 1; one (shared) or one per channel
     sizes_in: list[int]              # the callback's kernel sizes, before cropping
@@ -272,12 +272,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
 
     # Each pixel's farthest slice (in farness steps): slice m is hidden at a pixel whose farthest
     # slice is more than the gap nearer than m.
-    small = max(abs(layer.index) for layer in layers) < 2**15 - 1
-    farthest = np.empty((height, width), dtype=np.int16 if small else np.int32)
-    flat = farthest.reshape(-1)
-    for layer in layers[::-1]:  # near to far: later (farther) slices overwrite
-        flat[layer.slice.pixels] = sign * layer.index
-    del plan, far_to_near, flat  # each layer keeps its slice until its planes are made
+    farthest = plan.grid.farthest(sign, np.empty((height, width), plan.grid.below.dtype))
+    del plan, far_to_near
 
     # Accumulators, channel planes first. Weights and occluder coverages are per channel (each
     # channel's kernel spreads them differently) unless one kernel serves every channel. The
@@ -296,9 +292,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     kernels = _KernelSpectra(shared_kernel, fft_workers)
 
     def planes_of(layer):
-        planes = _layer_planes(layer, image, farthest, sign * layer.index, gap_steps)
-        layer.slice = None  # its pixels are not needed again: free them as the render goes
-        return planes
+        return _layer_planes(layer, image, farthest, sign * layer.index, gap_steps)
 
     def strip_of(layer, planes, index):
         return _blur_strip(layer, planes, index, channels, shared_kernel, kernels, fft_workers)

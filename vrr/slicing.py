@@ -13,10 +13,13 @@ A defocus within a few units of round-off of a slice centre (four machine epsilo
 dtype, relative) counts as on it, so ``0.3`` with ``step_d=0.1`` lands on slice 3 alone instead
 of leaving a 4·10⁻¹⁶ weight on slice 2.
 
-Storage is sparse: each active slice keeps the flat index and weight of its own pixels (at most
-two entries per pixel over the whole plan, 8 bytes each, whatever the number of slices) and its
-bounding box; the plan is built a block of rows at a time, so it never holds more than that;
-:meth:`Slice.weight_map` makes a dense map of a box on demand. No H×W array per slice is ever held.
+Storage is one pair of frame-sized arrays, whatever the number of slices: each pixel's lower
+slice k (int16, or int32 when the indices need it) and its fraction towards k + 1 (float32; a
+fraction that rounds to 1 in float32 is the next slice's centre), 6 bytes per pixel in all. Each
+active slice keeps its pixel count and bounding box; :meth:`Slice.weight_map` makes a dense map
+of a box on demand, and a slice's pixels and weights are derived the same way. The plan is built
+a block of rows at a time, so its float64 temporaries stay small, and nothing is sorted. No H×W
+array per slice is ever held.
 """
 
 from __future__ import annotations
@@ -53,31 +56,18 @@ class Slice:
         Pixels with a non-zero weight on this slice.
     box : tuple of int
         ``(row0, row1, col0, col1)``, half-open: the bounding box of those pixels.
-    pixels : ndarray of int32 (int64 beyond 2³¹ pixels)
-        Flat (row-major) frame indices of those pixels, ascending.
-    weight : ndarray of float32
-        Their weights, in (0, 1].
-    width : int
-        Frame width, pixels (to turn flat indices into rows and columns).
+    grid : _Grid
+        The plan's per-pixel slice index and fraction, shared by its slices.
+
+    ``pixels``, ``weight``, ``rows`` and ``cols`` (the slice's pixels, row-major, and their
+    weights in (0, 1]) and :meth:`weight_map` are computed on request from the plan's grid.
     """
 
     index: int
     defocus_d: float
     pixel_count: int
     box: tuple[int, int, int, int]
-    pixels: np.ndarray = field(repr=False)
-    weight: np.ndarray = field(repr=False)
-    width: int = field(repr=False)
-
-    @property
-    def rows(self) -> np.ndarray:
-        """Frame rows of the slice's pixels (computed on request)."""
-        return self.pixels // self.width
-
-    @property
-    def cols(self) -> np.ndarray:
-        """Frame columns of the slice's pixels (computed on request)."""
-        return self.pixels % self.width
+    grid: _Grid = field(repr=False)
 
     @property
     def box_shape(self) -> tuple[int, int]:
@@ -88,23 +78,68 @@ class Slice:
     def weight_map(self, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Dense float32 weights over ``box`` (frame coordinates, half-open; default: own box).
 
-        Pixels of the slice outside ``box`` are left out; pixels of ``box`` outside the slice are 0.
+        Pixels of the slice outside ``box`` are left out; pixels of ``box`` outside the slice
+        (or the frame) are 0.
         """
         r0, r1, c0, c1 = self.box if box is None else (int(v) for v in box)
         if r1 < r0 or c1 < c0:
             raise VrrInputError(f"`box` must be (row0, row1, col0, col1) with row0 ≤ row1 and "
                                 f"col0 ≤ col1; got {box}")
         out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
-        if r1 == r0 or c1 == c0:
-            return out
-        # The pixels of rows r0..r1 are a contiguous run of the ascending flat indices.
-        lo, hi = np.searchsorted(self.pixels, [r0 * self.width, r1 * self.width])
-        rows, cols = np.divmod(self.pixels[lo:hi], self.width)
-        weight = self.weight[lo:hi]
-        if not (c0 <= self.box[2] and self.box[3] <= c1):
-            inside = (cols >= c0) & (cols < c1)
-            rows, cols, weight = rows[inside], cols[inside], weight[inside]
-        out[rows - r0, cols - c0] = weight
+        height, width = self.grid.below.shape
+        g0, g1, h0, h1 = max(r0, 0), min(r1, height), max(c0, 0), min(c1, width)
+        if g1 > g0 and h1 > h0:
+            self.grid.weights(self.index, (g0, g1, h0, h1),
+                              out=out[g0 - r0:g1 - r0, h0 - c0:h1 - c0])
+        return out
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """Flat (row-major) frame indices of the slice's pixels, ascending (int64)."""
+        r0, r1, c0, c1 = self.box
+        rows, cols = np.nonzero(self.weight_map())
+        return (rows + r0) * self.grid.below.shape[1] + cols + c0
+
+    @property
+    def weight(self) -> np.ndarray:
+        """The weights of :attr:`pixels`, float32 in (0, 1]."""
+        w = self.weight_map()
+        return w[w > 0]
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Frame rows of the slice's pixels."""
+        return self.pixels // self.grid.below.shape[1]
+
+    @property
+    def cols(self) -> np.ndarray:
+        """Frame columns of the slice's pixels."""
+        return self.pixels % self.grid.below.shape[1]
+
+
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    """Each pixel's lower slice ``below`` (k) and its fraction ``frac`` towards k + 1, in [0, 1):
+    the pixel weighs 1 − frac on slice k and frac on k + 1. 6 bytes per pixel (int16 and float32;
+    int32 when the slice indices need it)."""
+
+    below: np.ndarray
+    frac: np.ndarray
+
+    def weights(self, k: int, box, *, out: np.ndarray) -> np.ndarray:
+        """Slice k's weights over ``box`` (inside the frame), written into ``out``."""
+        r0, r1, c0, c1 = box
+        below, frac = self.below[r0:r1, c0:c1], self.frac[r0:r1, c0:c1]
+        np.subtract(1.0, frac, out=out, where=below == k)
+        np.copyto(out, frac, where=below == k - 1)
+        return out
+
+    def farthest(self, sign: int, out: np.ndarray) -> np.ndarray:
+        """Each pixel's farthest slice in farness ``sign·k`` (larger is farther) into ``out``."""
+        if sign > 0:  # the upper neighbour, where the pixel has weight on it
+            np.add(self.below, self.frac > 0, out=out, casting="unsafe")
+        else:
+            np.negative(self.below, out=out, casting="unsafe")
         return out
 
 
@@ -129,6 +164,7 @@ class SlicePlan:
     step_d: float
     slices: tuple[Slice, ...]
     skipped: tuple[int, ...]
+    grid: _Grid = field(repr=False)
 
     def far_to_near(self, depth_order: str = "descending") -> tuple[Slice, ...]:
         """The active slices, farthest first; ``depth_order`` is a key of :data:`DEPTH_ORDERS`.
@@ -187,56 +223,76 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
             f"`defocus_d` spans {d.min():.6g} to {d.max():.6g} D, {span:.3g} slices of "
             f"`step_d` = {step:g} D, more than {MAX_SLICE_SPAN}; check the depth unit (metres) "
             f"and zero depths, or raise `step_d`")
-    # Slice indices as small unsigned offsets from `base` (snapping may move a value by one):
-    # numpy's stable sort of 8- or 16-bit keys is a radix sort, linear in the pixel count.
-    base = int(np.floor(t_lo)) - 1
-    key_t = np.uint8 if span + 3 < 2**8 else np.uint16 if span + 3 < 2**16 else np.uint32
-    int_t = np.int32 if d.size < 2**31 else np.int64
-
-    # Rows are sliced a block at a time, so that the temporaries stay small whatever the frame;
-    # each block's entries go to their slices in pixel order, so a slice's pixels ascend.
-    pieces: dict[int, list] = {}
+    # Per pixel: its lower slice k and the fraction towards k + 1, a block of rows at a time so
+    # that the float64 temporaries stay small whatever the frame.
+    lowest = int(np.floor(t_lo)) - 1  # snapping may move a value down by one
+    small = max(abs(lowest), abs(int(np.ceil(t_hi)) + 1)) < 2**15 - 1
+    below = np.empty((height, width), dtype=np.int16 if small else np.int32)
+    frac = np.empty((height, width), dtype=np.float32)
+    count = int(span) + 3
+    # Per slice (offset from `lowest`): pixel count and bounding box, gathered block by block.
+    pixel_count = np.zeros(count, dtype=np.int64)
+    box = np.array([[height, 0, width, 0]] * count, dtype=np.int64)
     block_rows = max(1, 2**16 // width)
     for r in range(0, height, block_rows):
-        t = d[r:r + block_rows].astype(np.float64).ravel() / step
+        t = d[r:r + block_rows].astype(np.float64) / step
         nearest = np.rint(t)
         snap = np.abs(t - nearest) <= 4 * eps * np.maximum(1.0, np.abs(t))
         t[snap] = nearest[snap]
-        below = np.floor(t)
-        frac = t - below
-        offset = (below - base).astype(key_t)
-        upper = frac > 0
-        pixel = np.arange(r * width, r * width + t.size, dtype=int_t)
-        # Two entries per pixel at most: (k, pixel, 1 − f) and, where f > 0, (k + 1, pixel, f),
-        # in pixel order, so that the stable sort leaves each slice's pixels ascending.
-        keep = np.ones(2 * t.size, dtype=bool)
-        keep[1::2] = upper
-        keys = np.empty(2 * t.size, dtype=key_t)
-        keys[0::2], keys[1::2] = offset, offset + key_t(1)
-        wts = np.empty(2 * t.size, dtype=np.float32)
-        wts[0::2], wts[1::2] = 1.0 - frac, frac
-        keys, wts = keys[keep], wts[keep]
-        pix = np.repeat(pixel, 1 + upper)
-        order = np.argsort(keys, kind="stable")
-        keys, pix, wts = keys[order], pix[order], wts[order]
-        starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
-        ends = np.r_[starts[1:], keys.size]
-        for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
-            pieces.setdefault(int(keys[s]) + base, []).append((pix[s:e], wts[s:e]))
-
+        k = np.floor(t)
+        f = (t - k).astype(np.float32)  # stored in float32: a fraction that rounds to 1 is
+        k[f == 1] += 1                  # the next slice's centre
+        f[f == 1] = 0
+        below[r:r + block_rows] = k
+        frac[r:r + block_rows] = f
+        offset = (k - lowest).astype(np.intp)
+        upper = f > 0
+        # A pixel is on slice k and, where f > 0, on k + 1.
+        _count_and_box(offset, None, r, pixel_count, box)
+        _count_and_box(offset + 1, upper, r, pixel_count, box)
+    grid = _Grid(below=below, frac=frac)
     slices = []
-    for k in sorted(pieces):
-        parts = pieces.pop(k)
-        pix = parts[0][0].copy() if len(parts) == 1 else np.concatenate([p for p, _ in parts])
-        wts = parts[0][1].copy() if len(parts) == 1 else np.concatenate([w for _, w in parts])
-        del parts
-        cols = pix % width
-        box = (int(pix[0] // width), int(pix[-1] // width) + 1, int(cols.min()),
-               int(cols.max()) + 1)
-        del cols
-        slices.append(Slice(index=k, defocus_d=float(k * step), pixel_count=int(pix.size),
-                            box=box, pixels=pix, weight=wts, width=width))
+    for i in np.flatnonzero(pixel_count):
+        k = int(i) + lowest
+        slices.append(Slice(index=k, defocus_d=float(k * step), pixel_count=int(pixel_count[i]),
+                            box=tuple(int(v) for v in box[i]), grid=grid))
     slices = tuple(slices)
     active = {sl.index for sl in slices}
     skipped = tuple(k for k in range(slices[0].index, slices[-1].index + 1) if k not in active)
-    return SlicePlan(shape=(height, width), step_d=step, slices=slices, skipped=skipped)
+    return SlicePlan(shape=(height, width), step_d=step, slices=slices, skipped=skipped,
+                     grid=grid)
+
+
+def _count_and_box(keys: np.ndarray, where, row0: int, pixel_count, box) -> None:
+    """Add a block's pixels (rows from ``row0``) on slices ``keys`` (offsets; only ``where``,
+    if given) to each slice's pixel count and bounding box ``[r0, r1, c0, c1]``."""
+    keys_shape = keys.shape
+    rows, cols = np.indices(keys_shape)
+    if where is not None:
+        keys, rows, cols = keys[where], rows[where], cols[where]
+    else:
+        keys, rows, cols = keys.ravel(), rows.ravel(), cols.ravel()
+    if keys.size == 0:
+        return
+    lo = int(keys.min())
+    local = keys - lo
+    n = int(local.max()) + 1
+    pixel_count[lo:lo + n] += np.bincount(local, minlength=n)
+    for coord, extent, shift, (first, last) in ((rows, keys_shape[0], row0, (0, 1)),
+                                                (cols, keys_shape[1], 0, (2, 3))):
+        # the first and last row (column) of each slice in the block
+        if n * extent <= 2**22:  # a presence table: slice × row (column)
+            table = np.bincount(local * extent + coord, minlength=n * extent).reshape(
+                n, extent) > 0
+            present = table.any(axis=1)
+            smallest = table.argmax(axis=1)  # the first True
+            largest = extent - 1 - table[:, ::-1].argmax(axis=1)
+        else:
+            smallest = np.full(n, np.iinfo(np.int64).max)
+            largest = np.full(n, -1)
+            np.minimum.at(smallest, local, coord)
+            np.maximum.at(largest, local, coord)
+            present = largest >= 0
+        seg = box[lo:lo + n]
+        seg[present, first] = np.minimum(seg[present, first], smallest[present] + shift)
+        seg[present, last] = np.maximum(seg[present, last], largest[present] + shift + 1)
