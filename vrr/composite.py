@@ -117,15 +117,15 @@ Strips and threads
     threads.
 
 Memory
-    The render holds H×W×C sums and weights, H×W×C occluder coverages and one H×W occluding
-    coverage (float32), the farness map (int16) and the slice plan (8 bytes per pixel and slice
-    it is on, freed slice by slice as the render goes); per slice, its planes over the working
-    box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids; and the
+    The render holds H×W×C sums, weights, occluder coverages and occluding coverages (float32),
+    the farness map (int16) and the slice plan (6 bytes per pixel); per slice, its planes over the
+    working box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids
+    and its blurred planes (the strips in flight are bounded to about one RGB frame); and the
     blurred coverages of the slices within the gap of the current one. ``max_memory_bytes``
     bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
     and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
     before any blurring starts (tile the frame instead: :func:`vrr.simulate.render_tiled`).
-    benchmarks/simulate.py measures the peak (about 6–8× the RGB-D scene's float32 size at 1 MP).
+    benchmarks/simulate.py measures the peak: 5.7–7.5× the RGB-D scene's float32 size at 1 MP.
 """
 
 from __future__ import annotations
