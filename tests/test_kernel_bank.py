@@ -142,13 +142,14 @@ def test_bank_results_do_not_depend_on_request_order_or_cache(eye):
     np.testing.assert_allclose(one_by_one, together, rtol=0, atol=1e-7 * together.max())
 
 
-def test_kernel_bank_precompute_and_precision_switch(eye):
+def test_kernel_bank_caches_slices_and_switches_precision(eye):
     weights = srgb_channel_weights(np.asarray(WAVELENGTHS_NM))
     args = dict(pupil_mm=PUPIL_MM, pixel_arcmin=PITCH_ARCMIN, weights=weights,
                 wavelengths_nm=np.asarray(WAVELENGTHS_NM), lca=True, keep_tilt=False, sce=False,
                 max_memory_bytes=None, workers=-1)
     a = _KernelBank(eye, **args)
-    a.precompute(DEFOCI_D)
+    for d in DEFOCI_D:
+        a.kernels(d)
     assert sorted(a.cache) == sorted(round(d, 9) for d in DEFOCI_D)
     b = _KernelBank(eye, **args)
     b.kw["precision"] = "double"  # what benchmarks/accuracy.py does to study complex128

@@ -193,8 +193,7 @@ class _KernelBank:
 
     One :class:`vrr.psf.PsfBank` serves every slice, so each wavelength's coefficients and pupil
     functions are built once and a slice costs its FFTs (benchmarks/simulate.py's 20 slices × 31
-    wavelengths on 2 cores: 3.2 s with a fresh psf_bank per slice, 0.8 s). ``precompute`` takes
-    a list of slice defoci up front.
+    wavelengths on 2 cores: 3.2 s with a fresh psf_bank per slice, 0.8 s).
     """
 
     def __init__(self, eye, *, pupil_mm, pixel_arcmin, weights, wavelengths_nm, lca, keep_tilt,
@@ -219,11 +218,6 @@ class _KernelBank:
         return max(required_size(c, pupil_mm=b.pupil_mm, wavelength_nm=w,
                                  pixel_arcmin=b.pixel_arcmin, defocus_d=d,
                                  margin=TAIL_MARGIN) for w, c in self._ends)
-
-    def precompute(self, defoci_d):
-        """Compute the kernels of these slice defoci (D) now (same numbers as on request)."""
-        for d in defoci_d:
-            self.kernels(d)
 
     def kernels(self, d):
         key = round(float(d), 9)
