@@ -664,25 +664,29 @@ def _nearest_fill(values: Callable, hidden_e: np.ndarray, search, work, margin: 
     hidden_w = hidden_e[r0 - s0:r1 - s0, c0 - t0:c1 - t0] if where is None else where
     rows = np.flatnonzero(hidden_w.any(axis=1))
     cols = np.flatnonzero(hidden_w.any(axis=0))
-    out = values(work)
     if rows.size == 0:
-        return out
+        return values(work)
     # Hidden pixels' bounding box in the working box, grown by the margin within the search box.
     a0 = max(r0 + int(rows[0]) - margin, search[0])
     a1 = min(r0 + int(rows[-1]) + 1 + margin, search[1])
     b0 = max(c0 + int(cols[0]) - margin, search[2])
     b1 = min(c0 + int(cols[-1]) + 1 + margin, search[3])
     hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
+    # The values over both boxes at once; the working box's part is the result.
+    u0, u1, v0, v1 = min(a0, r0), max(a1, r1), min(b0, c0), max(b1, c1)
+    both = values((u0, u1, v0, v1))
+    out = both[:, r0 - u0:r1 - u0, c0 - v0:c1 - v0]
     if hidden.all():
         return out  # nothing to take values from: left as they are (no slice content)
-    src = values((a0, a1, b0, b1))
     ir, ic = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-    source = ir.astype(np.intp) * hidden.shape[1] + ic  # itself where not hidden
-    filled = np.take(src.reshape(src.shape[0], -1), source.ravel(), axis=1)
-    filled = filled.reshape(src.shape)
-    # Write back the part inside the working box.
+    # The hidden pixels inside the working box take their nearest pixel's values.
     g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
-    out[:, g0 - r0:g1 - r0, h0 - c0:h1 - c0] = filled[:, g0 - a0:g1 - a0, h0 - b0:h1 - b0]
+    inner = (slice(g0 - a0, g1 - a0), slice(h0 - b0, h1 - b0))
+    mask = hidden[inner]
+    source = ((ir[inner][mask] + (a0 - u0)) * (v1 - v0) + ic[inner][mask] + (b0 - v0))
+    gathered = np.take(both.reshape(both.shape[0], -1), source, axis=1)
+    target = out[:, g0 - r0:g1 - r0, h0 - c0:h1 - c0]
+    target[:, mask] = gathered
     return out
 
 
