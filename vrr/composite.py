@@ -156,7 +156,6 @@ class _Layer:
     """One slice's share of the work: its kernels and boxes (frame coordinates, half-open)."""
 
     slice: Slice
-    index: int                       # the slice's k
     kernels: list[np.ndarray]        # cropped, float32, sum 1; one (shared) or one per channel
     sizes_in: list[int]              # the callback's kernel sizes, before cropping
     radius: int                      # largest half-width among the kernels
@@ -292,7 +291,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     kernels = _KernelSpectra(shared_kernel, fft_workers)
 
     def planes_of(layer):
-        return _layer_planes(layer, image, farthest, sign * layer.index, gap_steps)
+        return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps)
 
     def strip_of(layer, planes, index):
         return _blur_strip(layer, planes, index, channels, shared_kernel, kernels, fft_workers)
@@ -332,7 +331,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     next_layer, next_strip = next_layer + 1, 0
 
         for i, layer in enumerate(order):
-            here = sign * layer.index
+            here = sign * layer.slice.index
             while pending and here - pending[0][0] > gap_steps:
                 _, (r0, r1, c0, c1), cover, excess = pending.popleft()
                 summed[:, r0:r1, c0:c1] += cover
@@ -462,7 +461,7 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
                 raise VrrInputError(f"{what} must sum to 1 (a normalised PSF); got {total:.6g}")
             sizes.append(np.shape(raw)[0])
         radius = max(k.shape[0] // 2 for k in kernels)
-        layers.append(_Layer(slice=sl, index=sl.index, kernels=kernels, sizes_in=sizes,
+        layers.append(_Layer(slice=sl, kernels=kernels, sizes_in=sizes,
                              radius=radius, work=(0, 0, 0, 0), margin=0, out=(0, 0, 0, 0),
                              pads=(0, 0, 0, 0)))
 
