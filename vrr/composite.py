@@ -294,7 +294,10 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps)
 
     def strip_of(layer, planes, index):
-        return _blur_strip(layer, planes, index, channels, shared_kernel, kernels, fft_workers)
+        # The layer's planes were submitted before its strips, so a pool taking tasks in order
+        # is already making them (or has made them) when a strip waits here.
+        return _blur_strip(layer, planes.result(), index, channels, shared_kernel, kernels,
+                           fft_workers)
 
     # Work goes out in units: a layer's planes (the fill of its hidden parts), then its strips
     # of rows, each blurred on one core by FFT (overlap-add: the strips' blurs sum to the
@@ -317,15 +320,12 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     break  # enough memory in flight: about one RGB frame
                 if next_layer not in planes_f:
                     planes_f[next_layer] = pool.submit(planes_of, layer)
-                if queue and not planes_f[next_layer].done():
-                    break  # composite what is done rather than wait for the next fill
-                planes = planes_f[next_layer].result()
                 if threads > 1 and next_layer + 1 < len(order) and next_layer + 1 not in planes_f:
                     # the next layer's fill runs while this one's strips are blurred
                     planes_f[next_layer + 1] = pool.submit(planes_of, order[next_layer + 1])
                 strip = layer.strips[next_strip]
                 queue.append((next_layer, strip,
-                              pool.submit(strip_of, layer, planes, next_strip)))
+                              pool.submit(strip_of, layer, planes_f[next_layer], next_strip)))
                 next_strip += 1
                 if next_strip == len(layer.strips):
                     next_layer, next_strip = next_layer + 1, 0
