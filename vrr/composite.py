@@ -760,9 +760,9 @@ def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, sh
     soft = _blurred_channels(layer, channels, shared)
     coverage = [blur.image_spectrum(image[p], shape, workers=workers) for p in [channels] + extra]
 
-    def inverse(spec):  # the strip's window, as its own array (the grid is let go)
-        return np.array(blur.spectrum_to_image(spec, shape, out_start=out_start,
-                                               out_shape=out_shape, workers=workers))
+    def inverse(spec):  # the strip's window: a view of the transform's grid, not a copy
+        return blur.spectrum_to_image(spec, shape, out_start=out_start, out_shape=out_shape,
+                                      workers=workers)
 
     parts = []
     for i, c in enumerate(soft):
