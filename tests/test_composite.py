@@ -617,6 +617,8 @@ def test_a_slice_blurred_in_strips_of_rows_equals_one_blur(shared, workers):
     ({"shared_kernel": True, "crop_energy": 0.0}, "`crop_energy`"),
     ({"depth_order": "by-depth"}, "`depth_order` must be one of 'descending', 'ascending'"),
     ({"occlusion_gap_d": -1}, "`occlusion_gap_d`"),
+    ({"workers": 0}, "`workers` must be None, −1"),
+    ({"workers": "all"}, "`workers` must be None, −1"),
     ({"max_memory_bytes": 0}, "`max_memory_bytes`"),
     ({"progress": 3}, "`progress` must be callable"),
     ({"step_d": 0}, "`step_d`"),

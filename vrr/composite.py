@@ -247,6 +247,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     if depth_order not in DEPTH_ORDERS:
         raise VrrInputError(f"`depth_order` must be one of "
                             f"{', '.join(repr(k) for k in DEPTH_ORDERS)}; got {depth_order!r}")
+    _threads(workers, 1)  # checks `workers` before any kernel is asked for
 
     plan = plan_slices(defocus, step_d=step_d)
     height, width, channels = image.shape
@@ -348,7 +349,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 fill()
                 _, (a, b), future = queue.popleft()
                 parts = future.result()
-                del future  # it holds the strip's planes until dropped
+                del future  # it holds the strip's results until dropped
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
                 # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
                 part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
@@ -404,16 +405,19 @@ def _overlap(box, other):
 
 
 def _threads(workers, layers: int) -> int:
-    """Threads blurring small layers side by side (each with one scipy.fft worker).
+    """Threads blurring strips side by side, each with one scipy.fft worker.
 
     ``workers`` is scipy.fft's: None, one core (scipy's default); −1, all cores; n, n cores.
-    With several cores the layers are shared out, one core each: most slices are small, and on
-    a small grid one transform gains little from a second thread while two layers gain twice.
+    With several cores the strips are shared out, one core each: on the small grids most
+    strips have, one transform gains little from a second thread while two strips gain twice.
     """
     if workers is None:
         return 1
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers == 0:
+        raise VrrInputError(f"`workers` must be None, −1 (all cores) or a number of cores ≥ 1; "
+                            f"got {workers!r}")
     cores = os.cpu_count() or 1
-    n = cores if int(workers) < 0 else int(workers)
+    n = cores if workers < 0 else int(workers)
     return max(1, min(n, cores, layers))
 
 
