@@ -158,6 +158,9 @@ class SlicePlan:
     skipped : tuple of int
         Indices k of the empty slices between the first and the last active one; they need no
         kernel and no blur.
+    grid : _Grid
+        Each pixel's lower slice and fraction, which the slices' weights are read from (6 bytes
+        per pixel; ``grid.farthest`` gives each pixel's farthest slice).
     """
 
     shape: tuple[int, int]
