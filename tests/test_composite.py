@@ -315,6 +315,21 @@ def test_in_focus_black_bar_before_blurred_texture_stays_within_the_texture():
     assert near.max() <= texture.max() + 1e-6 and near.min() >= texture.min() - 1e-6
 
 
+def test_occluder_coverage_is_kept_to_its_16_bit_step():
+    """Occluder coverage is stored in steps of 1/65535: the image seen past a blurred occluder
+    is within that (and float32 round-off) of the exact value, and a full occluder hides all."""
+    mask = bar_scene()
+    rgb = np.repeat((1 - mask)[..., None], 3, axis=2).astype(np.float32)
+    defocus = np.where(mask > 0, -1.0, 0.0)
+    out = render_slices(rgb, defocus, lambda d, c: disc(6) if d else IDENTITY,
+                        shared_kernel=True, crop_energy=1.0)
+    expected = 1 - edge_blur(mask, disc(6))
+    assert np.abs(out[..., 0] - expected).max() < 0.5 / 65535 + 2e-6  # half a step
+    assert vrr.composite.COVERAGE_STEPS == 65535
+    np.testing.assert_array_equal(vrr.composite._coverage(np.float32([0, 1, 1.2, -1e-7])),
+                                  [0, 65535, 65535, 0])
+
+
 @pytest.mark.parametrize("bar_d", [-1.0, -1.0 + 1e-7])
 def test_blurred_black_bar_before_in_focus_white_is_one_minus_blurred_mask(bar_d):
     """Also with the bar a hair off its slice: the farther slice's 10⁻⁶ share and its different

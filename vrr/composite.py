@@ -117,15 +117,17 @@ Strips and threads
     threads.
 
 Memory
-    The render holds H×W×C sums, weights, occluder coverages and occluding coverages (float32),
-    the farness map (int16) and the slice plan (6 bytes per pixel); per slice, its planes over the
+    The render holds H×W×C sums and weights (float32), occluder coverages and occluding coverages
+    (uint16 steps of 1/65535: they only decide visibility, through min(1, ·), so they are summed
+    with saturation and kept to within 7.6·10⁻⁶, with 0 and 1 exact), the farness map (int16)
+    and the slice plan (6 bytes per pixel); per slice, its planes over the
     working box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids
     and its blurred planes (the strips in flight are bounded to about one RGB frame); and the
     blurred coverages of the slices within the gap of the current one. ``max_memory_bytes``
     bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
     and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
     before any blurring starts (tile the frame instead: :func:`vrr.simulate.render_tiled`).
-    benchmarks/simulate.py measures the peak: 5.7–7.5× the RGB-D scene's float32 size at 1 MP.
+    benchmarks/simulate.py measures the peak: 4.7–6.1× the RGB-D scene's float32 size at 1 MP.
 """
 
 from __future__ import annotations
@@ -282,8 +284,10 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     cover_planes = 1 if shared_kernel else channels
     total = np.zeros((channels, height, width), np.float32)        # Σ V·B(a·c)
     weight = np.zeros((cover_planes, height, width), np.float32)   # Σ V·B(a)
-    summed = np.zeros((cover_planes, height, width), np.float32)   # Σ B(weight) of occluders
-    surface = np.zeros((cover_planes, height, width), np.float32)  # max B(occluding coverage)
+    # Occluder coverages only decide visibility, through min(1, ·): they are kept as 16-bit
+    # fractions of 1 (COVERAGE_STEPS), summed with saturation: half the memory of float32.
+    summed = np.zeros((cover_planes, height, width), np.uint16)   # min(1, Σ B(weight) of occluders)
+    surface = np.zeros((cover_planes, height, width), np.uint16)  # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
 
     threads = _threads(workers, len(layers))
@@ -334,10 +338,12 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         for i, layer in enumerate(order):
             here = sign * layer.slice.index
             while pending and here - pending[0][0] > gap_steps:
-                _, (r0, r1, c0, c1), cover, excess = pending.popleft()
-                summed[:, r0:r1, c0:c1] += cover
-                cover += excess  # its occluding coverage, B_c(α) + B_c(ω − α) = B_c(ω)
-                np.maximum(surface[:, r0:r1, c0:c1], cover, out=surface[:, r0:r1, c0:c1])
+                _, (r0, r1, c0, c1), cover, whole = pending.popleft()
+                into = summed[:, r0:r1, c0:c1]
+                room = COVERAGE_STEPS - into  # a saturating sum: min(1, Σ)
+                np.minimum(room, cover, out=room)
+                into += room
+                np.maximum(surface[:, r0:r1, c0:c1], whole, out=surface[:, r0:r1, c0:c1])
                 occluded = (r0, r1, c0, c1) if occluded is None else (
                     min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
                     max(occluded[3], c1))
@@ -358,9 +364,10 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     w = 0 if shared_kernel else c
                     if part is not None and (visible is None or not shared_kernel):
                         there, local = part
-                        visible = np.maximum(summed[(w,) + there], surface[(w,) + there])
-                        np.minimum(visible, 1.0, out=visible)
-                        np.subtract(1.0, visible, out=visible)
+                        hidden = np.maximum(summed[(w,) + there], surface[(w,) + there])
+                        np.subtract(COVERAGE_STEPS, hidden, out=hidden)  # exact: 0 stays 0
+                        visible = np.divide(hidden, np.float32(COVERAGE_STEPS),
+                                            dtype=np.float32)
                     if part is not None:
                         colour_c[local] *= visible
                     total[(c,) + box] += colour_c
@@ -374,10 +381,9 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     del colour_c, cover, excess
                 del parts
             planes_f.pop(i, None)
-            if layer.occludes:  # clipped once whole: the strips' FFT round-off
-                np.clip(keep, 0.0, 1.0, out=keep)
-                np.clip(occluding, 0.0, 1.0, out=occluding)  # ω − α ∈ [0, 1]
-                pending.append((here, layer.out, keep, occluding))
+            if layer.occludes:  # B_c(α) and B_c(ω) = B_c(α) + B_c(ω − α), as 16-bit fractions
+                occluding += keep
+                pending.append((here, layer.out, _coverage(keep), _coverage(occluding)))
                 keep = occluding = None
             if progress is not None:
                 progress(i + 1, len(layers))
@@ -390,6 +396,19 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     for c in range(channels):  # channel by channel: a reduction over axes (0, 1) is 8× slower
         np.clip(total[c], image[..., c].min(), image[..., c].max(), out=total[c])
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
+
+
+#: Occluder coverage is stored in steps of 1/COVERAGE_STEPS (uint16): at most 7.6·10⁻⁶ from
+#: its float value, far below what a visible occluder edge needs, and 0 and 1 exact.
+COVERAGE_STEPS = 65535
+
+
+def _coverage(values: np.ndarray) -> np.ndarray:
+    """Coverages in [0, 1] (clipped: FFT round-off) as uint16 steps of 1/COVERAGE_STEPS."""
+    np.clip(values, 0.0, 1.0, out=values)
+    values *= COVERAGE_STEPS
+    values += 0.5
+    return values.astype(np.uint16)  # rounds to the nearest step
 
 
 def _overlap(box, other):
