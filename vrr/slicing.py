@@ -59,8 +59,8 @@ class Slice:
     grid : _Grid
         The plan's per-pixel slice index and fraction, shared by its slices.
 
-    ``pixels``, ``weight``, ``rows`` and ``cols`` (the slice's pixels, row-major, and their
-    weights in (0, 1]) and :meth:`weight_map` are computed on request from the plan's grid.
+    ``weight`` (the slice's pixels' weights, row-major, in (0, 1]) and :meth:`weight_map` are
+    computed on request from the plan's grid.
     """
 
     index: int
@@ -94,27 +94,10 @@ class Slice:
         return out
 
     @property
-    def pixels(self) -> np.ndarray:
-        """Flat (row-major) frame indices of the slice's pixels, ascending (int64)."""
-        r0, r1, c0, c1 = self.box
-        rows, cols = np.nonzero(self.weight_map())
-        return (rows + r0) * self.grid.below.shape[1] + cols + c0
-
-    @property
     def weight(self) -> np.ndarray:
-        """The weights of :attr:`pixels`, float32 in (0, 1]."""
+        """The weights of the slice's pixels, row-major, float32 in (0, 1]."""
         w = self.weight_map()
         return w[w > 0]
-
-    @property
-    def rows(self) -> np.ndarray:
-        """Frame rows of the slice's pixels."""
-        return self.pixels // self.grid.below.shape[1]
-
-    @property
-    def cols(self) -> np.ndarray:
-        """Frame columns of the slice's pixels."""
-        return self.pixels % self.grid.below.shape[1]
 
 
 @dataclass(frozen=True, eq=False)
