@@ -135,7 +135,7 @@ from __future__ import annotations
 import math
 import os
 import threading
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -293,7 +293,15 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     threads = _threads(workers, len(layers))
     fft_workers = 1 if threads > 1 else workers
     order = layers[::-1]  # near to far
-    kernels = _KernelSpectra(shared_kernel, fft_workers)
+    # Kernel spectra on each strip grid, made once and shared by the threads (a lock around the
+    # cache; about a quarter of an RGB frame of them kept).
+    spectra_cache = blur.SpectrumCache(max_bytes=height * width * channels)
+    spectra_lock = threading.Lock()
+
+    def kernels(layer, channel, shape):
+        with spectra_lock:
+            return spectra_cache.spectrum(layer.kernels[0 if shared_kernel else channel], shape,
+                                          workers=fft_workers)
 
     def planes_of(layer):
         return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps)
@@ -727,42 +735,18 @@ class _Inline:
         return False
 
 
-class _KernelSpectra:
-    """Kernel spectra of each layer on its strip grid, made once and shared by the threads."""
-
-    def __init__(self, shared: bool, workers):
-        self.shared, self.workers = shared, workers
-        self._layers: OrderedDict = OrderedDict()  # id(layer) → {(which, shape): spectrum}
-        self._lock = threading.Lock()
-
-    def __call__(self, layer: _Layer, channel: int, shape) -> np.ndarray:
-        """Spectrum of ``channel``'s kernel (the one kernel when shared) on ``shape``."""
-        key = (channel, tuple(shape))
-        with self._lock:
-            found = self._layers.get(id(layer), {}).get(key)
-        if found is None:
-            kernel = layer.kernels[0 if self.shared else channel]
-            found = blur.kernel_spectrum(kernel, shape, workers=self.workers)
-            with self._lock:
-                mine = self._layers.setdefault(id(layer), {})
-                found = mine.setdefault(key, found)
-                # Layers are blurred in order, the strips of two at most side by side.
-                while len(self._layers) > 2:
-                    self._layers.popitem(last=False)
-        return found
-
-
 def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,
-                spectra: _KernelSpectra, workers):
+                spectra: Callable, workers):
     """Strip ``index`` of a layer blurred, over its rows of the output box.
 
     Returns a list of ``(channel, colour, weight, excess)``: the channel's blurred colour, its
     blurred weight and (for a layer that occludes) its blurred occluding excess ω − α, each with
     the channel's kernel; when ``shared``, weight and excess come once, with channel 0, and are
-    None after. The strip's input rows
-    of ``planes`` (:func:`_layer_planes`', edge-padded) are blurred on their own, zero outside;
-    the blurs of a layer's strips sum to the blur of its planes (linearity), so their outputs
-    overlap by the kernel's reach and are added. Values are not clipped here (strips' sums are).
+    None after. The strip's input rows of ``planes`` (:func:`_layer_planes`', edge-padded) are
+    blurred on their own, zero outside; the blurs of a layer's strips sum to the blur of its
+    planes (linearity), so their outputs overlap by the kernel's reach and are added. Values are
+    not clipped here (strips' sums are). ``spectra(layer, channel, grid)`` gives a channel's
+    kernel spectrum on the grid.
     """
     (start_r, start_c), (oh, ow) = _out_window(layer)
     a, b = layer.strips[index]
