@@ -187,6 +187,25 @@ def test_kernel_spectrum_is_the_rfft2_of_the_kernel_centred_on_the_origin(n, sha
         np.testing.assert_allclose(spec, expected, atol=2e-6 * n * n)
 
 
+def test_image_placed_in_the_grid_reads_its_spill_without_wrapping():
+    # The image at grid index `at`: the blur window that starts above and left of the image is
+    # read at out_start + at, a view of the grid, and equals the window read with wrap-around.
+    rng = np.random.default_rng(3)  # seed: any
+    image = rng.random((2, 20, 30)).astype(np.float32)
+    kernel = rng.random((7, 7)).astype(np.float32)
+    start, out_shape = (-3, -3), (26, 36)
+    shape = vrr.blur.padded_shape(image.shape, 3, out_start=start, out_shape=out_shape)
+    kspec = vrr.blur.kernel_spectrum(kernel, shape)
+    wrapped = vrr.blur.spectrum_to_image(vrr.blur.image_spectrum(image, shape) * kspec, shape,
+                                         out_start=start, out_shape=out_shape)
+    placed = vrr.blur.spectrum_to_image(vrr.blur.image_spectrum(image, shape, at=(3, 3)) * kspec,
+                                        shape, out_start=(0, 0), out_shape=out_shape)
+    assert placed.base is not None  # a view of the transform's grid, not a copy
+    np.testing.assert_allclose(placed, wrapped, atol=1e-5, rtol=0)
+    with pytest.raises(VrrInputError, match="outside the FFT grid"):
+        vrr.blur.image_spectrum(image, shape, at=(shape[0] - 10, 0))
+
+
 def test_spectrum_cache_is_keyed_by_content_and_grid():
     cache = SpectrumCache()
     k = gaussian(2.0)

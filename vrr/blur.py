@@ -114,10 +114,25 @@ def padded_shape(image_shape, radius: int, *, out_start=(0, 0), out_shape=None) 
     return shape[0], shape[1]
 
 
-def image_spectrum(image, shape, *, workers=None) -> np.ndarray:
-    """``rfft2`` of a float32 image (or stack, (..., h, w)) zero-padded to ``shape``: complex64."""
+def image_spectrum(image, shape, *, at=(0, 0), workers=None) -> np.ndarray:
+    """``rfft2`` of a float32 image (or stack, (..., h, w)) zero-padded to ``shape``: complex64.
+
+    The image's first pixel lies at grid index ``at`` (row, column), zeros around it, so that a
+    window of the result that starts up to ``at`` pixels before the image (a blur spilling out
+    of it) is read from :func:`spectrum_to_image` at ``out_start + at`` without wrapping round
+    the grid, as a view of it rather than a copy.
+    """
     image = np.asarray(image, dtype=np.float32)
-    return scipy.fft.rfft2(image, s=tuple(shape), axes=(-2, -1), workers=workers)
+    t0, u0 = (int(v) for v in at)
+    if (t0, u0) == (0, 0):
+        return scipy.fft.rfft2(image, s=tuple(shape), axes=(-2, -1), workers=workers)
+    h, w = image.shape[-2:]
+    if t0 < 0 or u0 < 0 or t0 + h > shape[0] or u0 + w > shape[1]:
+        raise VrrInputError(f"`at` {tuple(at)} puts the {h}×{w} image outside the FFT grid "
+                            f"{tuple(shape)}")
+    grid = np.zeros(image.shape[:-2] + (int(shape[0]), int(shape[1])), np.float32)
+    grid[..., t0:t0 + h, u0:u0 + w] = image
+    return scipy.fft.rfft2(grid, axes=(-2, -1), workers=workers)
 
 
 def kernel_spectrum(kernel, shape, *, workers=None) -> np.ndarray:
