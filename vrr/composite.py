@@ -119,10 +119,12 @@ Strips and threads
 Memory
     The render holds H×W×C sums and weights (float32), occluder coverages and occluding coverages
     (uint16 steps of 1/65535: they only decide visibility, through min(1, ·), so they are summed
-    with saturation and kept to within 7.6·10⁻⁶, with 0 and 1 exact), the farness map (int16)
-    and the slice plan (6 bytes per pixel); per slice, its planes over the
+    with saturation, each strip's share rounded on its own: within half a step, 7.6·10⁻⁶, and a
+    step where two strips overlap, with 0 and 1 exact), the farness map (int16) and the slice
+    plan (6 bytes per pixel); per slice, its planes over the
     working box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids
-    and its blurred planes (the strips in flight are bounded to about one RGB frame); and the
+    and its blurred planes (the strips in flight are bounded to about one RGB frame, or one strip
+    per thread where strips are larger: fewer would leave cores idle); and the
     blurred coverages of the slices within the gap of the current one. ``max_memory_bytes``
     bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
     and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
@@ -321,7 +323,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         queue: deque = deque()  # strips submitted: (layer index, strip, future)
         next_layer, next_strip = 0, 0
         ahead = threads + 1 if threads > 1 else 1  # strips submitted, not yet composited
-        flight = 4 * height * width * channels  # bytes those may hold (one would exceed it)
+        flight = 4 * height * width * channels  # bytes those may hold, about one RGB frame
         occluded = None  # bounding box of the occluders' coverage laid so far
 
         def fill():
@@ -329,8 +331,9 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
             while next_layer < len(order) and len(queue) < ahead:
                 layer = order[next_layer]
                 held = sum(order[q[0]].strip_bytes for q in queue)
-                if queue and held + layer.strip_bytes > flight:
-                    break  # enough memory in flight: about one RGB frame
+                # but one strip per thread at least: with fewer, a core waits on the compositing
+                if queue and held + layer.strip_bytes > max(flight, threads * layer.strip_bytes):
+                    break
                 if next_layer not in planes_f:
                     planes_f[next_layer] = pool.submit(planes_of, layer)
                 if threads > 1 and next_layer + 1 < len(order) and next_layer + 1 not in planes_f:
@@ -347,18 +350,17 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
             here = sign * layer.slice.index
             while pending and here - pending[0][0] > gap_steps:
                 _, (r0, r1, c0, c1), cover, whole = pending.popleft()
-                into = summed[:, r0:r1, c0:c1]
-                room = COVERAGE_STEPS - into  # a saturating sum: min(1, Σ)
-                np.minimum(room, cover, out=room)
-                into += room
-                np.maximum(surface[:, r0:r1, c0:c1], whole, out=surface[:, r0:r1, c0:c1])
+                for w in range(cover_planes):
+                    _saturating_add(summed[w, r0:r1, c0:c1], cover[w])
+                    np.maximum(surface[w, r0:r1, c0:c1], whole[w], out=surface[w, r0:r1, c0:c1])
+                del cover, whole
                 occluded = (r0, r1, c0, c1) if occluded is None else (
                     min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
                     max(occluded[3], c1))
             r0, r1, c0, c1 = layer.out
-            if layer.occludes:  # its blurred weights and occluding excess, summed over strips
-                keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
-                occluding = np.zeros((cover_planes, r1 - r0, c1 - c0), np.float32)
+            if layer.occludes:  # B_c(α) and B_c(ω) = B_c(α) + B_c(ω − α), as 16-bit fractions
+                keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.uint16)
+                occluding = np.zeros((cover_planes, r1 - r0, c1 - c0), np.uint16)
             for _ in layer.strips:
                 fill()
                 _, (a, b), future = queue.popleft()
@@ -380,18 +382,18 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                         colour_c[local] *= visible
                     total[(c,) + box] += colour_c
                     if cover is not None:
-                        if layer.occludes:
-                            keep[w, a:b] += cover
-                            occluding[w, a:b] += excess
+                        if layer.occludes:  # summed over the strips (they overlap)
+                            _saturating_add(keep[w, a:b], _coverage(cover.copy()))
+                            excess += cover
+                            _saturating_add(occluding[w, a:b], _coverage(excess))
                         if part is not None:
                             cover[local] *= visible
                         weight[(w,) + box] += cover
                     del colour_c, cover, excess
                 del parts
             planes_f.pop(i, None)
-            if layer.occludes:  # B_c(α) and B_c(ω) = B_c(α) + B_c(ω − α), as 16-bit fractions
-                occluding += keep
-                pending.append((here, layer.out, _coverage(keep), _coverage(occluding)))
+            if layer.occludes:
+                pending.append((here, layer.out, keep, occluding))
                 keep = occluding = None
             if progress is not None:
                 progress(i + 1, len(layers))
@@ -407,7 +409,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
 
 
 #: Occluder coverage is stored in steps of 1/COVERAGE_STEPS (uint16): at most 7.6·10⁻⁶ from
-#: its float value, far below what a visible occluder edge needs, and 0 and 1 exact.
+#: its float value (a step, 1.5·10⁻⁵, where two strips' rounded shares add), far below what a
+#: visible occluder edge needs, and 0 and 1 exact.
 COVERAGE_STEPS = 65535
 
 
@@ -417,6 +420,13 @@ def _coverage(values: np.ndarray) -> np.ndarray:
     values *= COVERAGE_STEPS
     values += 0.5
     return values.astype(np.uint16)  # rounds to the nearest step
+
+
+def _saturating_add(into: np.ndarray, steps: np.ndarray) -> None:
+    """``into = min(COVERAGE_STEPS, into + steps)`` in place, uint16: coverage summed up to 1."""
+    room = COVERAGE_STEPS - into
+    np.minimum(room, steps, out=room)
+    into += room
 
 
 def _overlap(box, other):
@@ -632,28 +642,29 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
         search = _grow(layer.work, layer.margin, (height, width))
         far_e = farthest[search[0]:search[1], search[2]:search[3]]
         weight_e = layer.slice.weight_map(search)
-    if any_hidden:
-        planes[:channels + 1] = _nearest_fill(
-            lambda box: _premultiplied(image, weight_e, search, box), far_e < hide_below,
-            search, layer.work, layer.margin)
+        planes[channels] = weight_e[r0 - search[0]:r1 - search[0], c0 - search[2]:c1 - search[2]]
     else:
         planes[channels] = layer.slice.weight_map(layer.work)
-        np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels],
-                    out=planes[:channels])
+    np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels], out=planes[:channels])
+    if any_hidden:  # hidden pixels take the premultiplied colour and weight of their nearest
+        found = _nearest_sources(far_e < hide_below, search, layer.work, layer.margin)
+        if found is not None:
+            target, rows, cols = found
+            w = weight_e[rows - search[0], cols - search[2]]
+            planes[channels][target] = w
+            planes[:channels][(slice(None),) + target] = image[rows, cols].T * w
     if layer.occludes:
         occluding = planes[channels + 1]  # ω, then the excess ω − α
         np.copyto(occluding, planes[channels])
         # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
         np.copyto(occluding, 1.0, where=planes[channels] >= 0.5)
-        if any_within:
-            def present(box):
-                e0, e1, f0, f1 = (box[0] - search[0], box[1] - search[0], box[2] - search[2],
-                                  box[3] - search[2])
-                return (weight_e[None, e0:e1, f0:f1] > 0).astype(np.float32)
-
-            continued = _nearest_fill(present, far_e < here, search, layer.work, layer.margin,
-                                      where=within)[0]
-            np.copyto(occluding, continued, where=within)
+        if any_within:  # continued: 1 where the nearest pixel at this depth or farther holds it
+            found = _nearest_sources(far_e < here, search, layer.work, layer.margin, where=within)
+            if found is None:
+                occluding[within] = 0.0  # nothing at this depth or farther to continue from
+            else:
+                target, rows, cols = found
+                occluding[target] = weight_e[rows - search[0], cols - search[2]] > 0
         np.subtract(occluding, planes[channels], out=occluding)
         np.maximum(occluding, 0.0, out=occluding)  # ω ≥ α: a guard against round-off only
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
@@ -665,59 +676,46 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     return padded
 
 
-def _premultiplied(image, weight_e, search, box) -> np.ndarray:
-    """(C + 1, h, w) premultiplied colour and weight over ``box`` (frame coordinates), from the
-    weight map ``weight_e`` of the search box ``search``."""
-    e0, e1, f0, f1 = box[0] - search[0], box[1] - search[0], box[2] - search[2], box[3] - search[2]
-    w = weight_e[e0:e1, f0:f1]
-    out = np.empty((image.shape[2] + 1,) + w.shape, dtype=np.float32)
-    np.multiply(np.moveaxis(image[box[0]:box[1], box[2]:box[3]], -1, 0), w,
-                out=out[:image.shape[2]])
-    out[-1] = w
-    return out
+def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
+                     where: np.ndarray | None = None):
+    """For each hidden pixel of the working box, the nearest pixel that is not hidden.
 
+    ``hidden_e`` is the hidden mask over the search box ``search`` (frame coordinates, containing
+    ``work``); with ``where`` (a mask over ``work``, within the hidden pixels) only those pixels
+    are wanted. The nearest pixels are found by a Euclidean distance transform over the hidden
+    pixels wanted, grown by ``margin`` within the search box: what lies farther than the margin
+    inside an occluder is never seen (the occluder's blurred coverage is 1 there, for this slice
+    and all behind it), so the transform need not reach further, and over a small occluder in a
+    large layer it costs a small part of the box.
 
-def _nearest_fill(values: Callable, hidden_e: np.ndarray, search, work, margin: int, *,
-                  where: np.ndarray | None = None) -> np.ndarray:
-    """Planes over ``work`` with each hidden pixel given the values of the nearest other pixel.
-
-    ``values(box)`` gives the planes (P, h, w) over a box in frame coordinates; ``hidden_e`` is
-    the hidden mask over the search box ``search`` (frame coordinates, containing ``work``).
-    The nearest pixels are found by a Euclidean distance transform over the hidden pixels of
-    the working box (or those of ``where``, over it) grown by ``margin`` within the search box:
-    what lies farther than the margin inside an occluder is never seen (the occluder's blurred
-    coverage is 1 there, for this slice and all behind it), so the transform need not reach
-    further, and over a small occluder in a large layer it costs a small part of the box.
+    Returns ``(target, rows, cols)``: the wanted pixels as an index into the working box, and
+    their nearest pixels' frame rows and columns; or None when none is wanted or none can be
+    taken from (every pixel in reach is hidden).
     """
     r0, r1, c0, c1 = work
     s0, _, t0, _ = search
     hidden_w = hidden_e[r0 - s0:r1 - s0, c0 - t0:c1 - t0] if where is None else where
     rows = np.flatnonzero(hidden_w.any(axis=1))
-    cols = np.flatnonzero(hidden_w.any(axis=0))
     if rows.size == 0:
-        return values(work)
+        return None
+    cols = np.flatnonzero(hidden_w.any(axis=0))
     # Hidden pixels' bounding box in the working box, grown by the margin within the search box.
     a0 = max(r0 + int(rows[0]) - margin, search[0])
     a1 = min(r0 + int(rows[-1]) + 1 + margin, search[1])
     b0 = max(c0 + int(cols[0]) - margin, search[2])
     b1 = min(c0 + int(cols[-1]) + 1 + margin, search[3])
     hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
-    # The values over both boxes at once; the working box's part is the result.
-    u0, u1, v0, v1 = min(a0, r0), max(a1, r1), min(b0, c0), max(b1, c1)
-    both = values((u0, u1, v0, v1))
-    out = both[:, r0 - u0:r1 - u0, c0 - v0:c1 - v0]
     if hidden.all():
-        return out  # nothing to take values from: left as they are (no slice content)
+        return None
     ir, ic = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-    # The hidden pixels inside the working box take their nearest pixel's values.
+    # The wanted pixels inside the working box.
     g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
     inner = (slice(g0 - a0, g1 - a0), slice(h0 - b0, h1 - b0))
     mask = hidden[inner]
-    source = ((ir[inner][mask] + (a0 - u0)) * (v1 - v0) + ic[inner][mask] + (b0 - v0))
-    gathered = np.take(both.reshape(both.shape[0], -1), source, axis=1)
-    target = out[:, g0 - r0:g1 - r0, h0 - c0:h1 - c0]
-    target[:, mask] = gathered
-    return out
+    if where is not None:
+        mask = mask & where[g0 - r0:g1 - r0, h0 - c0:h1 - c0]
+    ti, tj = np.nonzero(mask)
+    return ((ti + (g0 - r0), tj + (h0 - c0)), ir[inner][ti, tj] + a0, ic[inner][ti, tj] + b0)
 
 
 class _Inline:
@@ -762,19 +760,26 @@ def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, sh
             parts.append((c, planes[c].copy(), weight, excess))
         return parts
     image = planes[:, s0:s1]
-    out_start, out_shape = (start_r + a - s0, start_c), (b - a, ow)
+    # The strip's input sits in its grid where its blurred window, which starts above and left
+    # of it, does not wrap round: each result is a view of its transform's grid, not a copy.
+    at = (max(0, s0 - a - start_r), max(0, -start_c))
+    out_start, out_shape = (start_r + a - s0 + at[0], start_c + at[1]), (b - a, ow)
     shape = layer.fft_shape
     soft = _blurred_channels(layer, channels, shared)
-    coverage = [blur.image_spectrum(image[p], shape, workers=workers) for p in [channels] + extra]
 
-    def inverse(spec):  # the strip's window: a view of the transform's grid, not a copy
+    def forward(plane):
+        return blur.image_spectrum(image[plane], shape, at=at, workers=workers)
+
+    coverage = [forward(p) for p in [channels] + extra]
+
+    def inverse(spec):
         return blur.spectrum_to_image(spec, shape, out_start=out_start, out_shape=out_shape,
                                       workers=workers)
 
     parts = []
     for i, c in enumerate(soft):
         kspec = spectra(layer, c, shape)
-        spec = blur.image_spectrum(image[c], shape, workers=workers)
+        spec = forward(c)
         spec *= kspec
         blurred = [inverse(spec)]
         for cover_spec in coverage if not shared or i == 0 else ():
