@@ -311,8 +311,15 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     def strip_of(layer, planes, index):
         # The layer's planes were submitted before its strips, so a pool taking tasks in order
         # is already making them (or has made them) when a strip waits here.
-        return _blur_strip(layer, planes.result(), index, channels, shared_kernel, kernels,
-                           fft_workers)
+        parts = _blur_strip(layer, planes.result(), index, channels, shared_kernel, kernels,
+                            fft_workers)
+        if not layer.occludes:
+            return parts
+        # An occluder's blurred weight B_c(α) and coverage B_c(ω) = B_c(α) + B_c(ω − α), as the
+        # 16-bit steps they are kept in, made here on the strip's core rather than the main one.
+        return [(c, colour, cover, None if cover is None else _coverage(cover.copy()),
+                 None if cover is None else _coverage(np.add(excess, cover, out=excess)))
+                for c, colour, cover, excess in parts]
 
     # Work goes out in units: a layer's planes (the fill of its hidden parts), then its strips
     # of rows, each blurred on one core by FFT (overlap-add: the strips' blurs sum to the
@@ -358,9 +365,10 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
                     max(occluded[3], c1))
             r0, r1, c0, c1 = layer.out
-            if layer.occludes:  # B_c(α) and B_c(ω) = B_c(α) + B_c(ω − α), as 16-bit fractions
-                keep = np.zeros((cover_planes, r1 - r0, c1 - c0), np.uint16)
-                occluding = np.zeros((cover_planes, r1 - r0, c1 - c0), np.uint16)
+            if layer.occludes:  # B_c(α) and B_c(ω), as 16-bit fractions, summed over strips
+                keep = np.empty((cover_planes, r1 - r0, c1 - c0), np.uint16)
+                occluding = np.empty((cover_planes, r1 - r0, c1 - c0), np.uint16)
+                laid = 0  # rows of the out box the strips so far have reached
             for _ in layer.strips:
                 fill()
                 _, (a, b), future = queue.popleft()
@@ -370,7 +378,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
                 part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
                 visible = None
-                for c, colour_c, cover, excess in parts:
+                for c, colour_c, cover, *steps in parts:
                     w = 0 if shared_kernel else c
                     if part is not None and (visible is None or not shared_kernel):
                         there, local = part
@@ -382,15 +390,16 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                         colour_c[local] *= visible
                     total[(c,) + box] += colour_c
                     if cover is not None:
-                        if layer.occludes:  # summed over the strips (they overlap)
-                            _saturating_add(keep[w, a:b], _coverage(cover.copy()))
-                            excess += cover
-                            _saturating_add(occluding[w, a:b], _coverage(excess))
+                        if layer.occludes:
+                            _lay(keep[w], steps[0], a, laid)
+                            _lay(occluding[w], steps[1], a, laid)
                         if part is not None:
                             cover[local] *= visible
                         weight[(w,) + box] += cover
-                    del colour_c, cover, excess
+                    del colour_c, cover, steps
                 del parts
+                if layer.occludes:
+                    laid = b
             planes_f.pop(i, None)
             if layer.occludes:
                 pending.append((here, layer.out, keep, occluding))
@@ -427,6 +436,16 @@ def _saturating_add(into: np.ndarray, steps: np.ndarray) -> None:
     room = COVERAGE_STEPS - into
     np.minimum(room, steps, out=room)
     into += room
+
+
+def _lay(into: np.ndarray, steps: np.ndarray, first: int, laid: int) -> None:
+    """A strip's coverage steps onto rows ``first``… of ``into``: added (with saturation) on the
+    rows before ``laid``, which the previous strip reached too, and copied on the rows after."""
+    end = first + steps.shape[0]
+    split = min(max(laid, first), end)
+    if split > first:
+        _saturating_add(into[first:split], steps[:split - first])
+    into[split:end] = steps[split - first:]
 
 
 def _overlap(box, other):
