@@ -137,7 +137,8 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
 def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
     """Plane transforms (forward, inverse, kernel spectra) vrr's compositing does and their
-    volume in grid pixels, from its own layer plan (vrr.composite internals)."""
+    volume in grid pixels, from its own layer plan (vrr.composite internals); with the list of
+    (grid, forward, inverse) per strip, to time them alone."""
     from vrr.composite import _blurred_channels, _plan_layers, _size_fft
 
     plan = plan_slices(dmap, step_d=step_d)
@@ -146,6 +147,7 @@ def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
     layers = _plan_layers(plan.far_to_near("descending"), bank, False, nc, crop_energy, (h, w),
                           1, gap_steps)
     count = volume = 0
+    jobs = []
     for layer in layers:
         _size_fft(layer, nc, False)
         if layer.fft_shape is None:
@@ -153,12 +155,36 @@ def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
         soft = len(_blurred_channels(layer, nc, False))
         strips = len(layer.strips)
         occl = 1 if layer.occludes else 0
-        per_strip = (soft + 1 + occl) + soft * (2 + occl)  # forward, inverse
+        forward, inverse = soft + 1 + occl, soft * (2 + occl)
         kernels = 0.5 * soft  # once per layer
         grid = layer.fft_shape[0] * layer.fft_shape[1]
-        count += per_strip * strips + kernels
-        volume += (per_strip * strips + kernels) * grid
-    return count, volume
+        count += (forward + inverse) * strips + kernels
+        volume += ((forward + inverse) * strips + kernels) * grid
+        jobs += [(layer.fft_shape, forward, inverse)] * strips
+    return count, volume, jobs
+
+
+def _time_jobs(jobs, workers, threads):
+    """Seconds for the strips' transforms alone (``forward`` rfft2 and ``inverse`` irfft2 of
+    float32 planes on each grid), run in turn or shared out over threads like ``_time_planes``."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(job, w):
+        shape, forward, inverse = job
+        plane = np.zeros(shape, np.float32)
+        t0 = time.perf_counter()
+        for _ in range(forward):
+            spec = sfft.rfft2(plane, workers=w)
+        for _ in range(inverse):
+            sfft.irfft2(spec, shape, workers=w)
+        return time.perf_counter() - t0
+
+    if threads == 1:
+        return sum(one(j, workers) for j in jobs)
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda j: one(j, 1), jobs))
+    return time.perf_counter() - t0
 
 
 def main(argv=None):
@@ -224,7 +250,11 @@ def main(argv=None):
     tv = min(times_v)
     floor, grids = min((fft_floor(scene.rgb, dmap, bank, 0.125, -1)
                         for _ in range(args.repeats)), key=lambda f: f[0])
-    count, volume = vrr_transforms(scene.rgb, dmap, bank, 0.125)
+    count, volume, jobs = vrr_transforms(scene.rgb, dmap, bank, 0.125)
+    cores = os.cpu_count() or 1
+    own_fft = min(min(_time_jobs(jobs, -1, 1),
+                      _time_jobs(jobs, -1, cores) if cores > 1 else math.inf)
+                  for _ in range(args.repeats))
     floor_volume = sum(2 * 3 * g[0] * g[1] for g in grids)
     import tracemalloc
 
@@ -245,7 +275,8 @@ def main(argv=None):
           f"+ kernel support) → vrr at {tv / floor:.1f}× the floor")
     print(f"vrr's own transforms: {count:.0f} plane transforms (kernel spectra as ½), volume "
           f"{volume / 1e6:.1f} Mpx against the floor's {floor_volume / 1e6:.1f} Mpx "
-          f"({volume / floor_volume:.2f}×)")
+          f"({volume / floor_volume:.2f}×); timed alone, with nothing else: {own_fft:.3f} s = "
+          f"{own_fft / floor:.1f}× the floor, {own_fft / tv:.0%} of vrr's render")
     print(f"peak memory of the render: {peak / 2**20:.0f} MiB = {peak / scene_rgbd:.1f}× the "
           f"RGB-D scene's float32 size ({peak / scene_rgb:.1f}× its RGB alone)")
     if times_s:
