@@ -129,7 +129,8 @@ Memory
     bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
     and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
     before any blurring starts (tile the frame instead: :func:`vrr.simulate.render_tiled`).
-    benchmarks/simulate.py measures the peak: 4.7–6.1× the RGB-D scene's float32 size at 1 MP.
+    benchmarks/simulate.py measures the peak: 4.7–5.8× the RGB-D scene's float32 size at 1 MP,
+    5.2× at 24 MP.
 """
 
 from __future__ import annotations
