@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from vrr.cli import main
-from vrr.compare import compare, edge_band, errors
+from vrr.compare import compare, edge_band, errors, vergence_edge_band
+from vrr.errors import VrrInputError
 from vrr.layers import bar, layered_scene, plane
 from vrr.optics import ThinLens
 
@@ -13,9 +14,69 @@ def test_edge_band_marks_depth_edges_only():
     depth = np.ones((10, 12))
     depth[:, 6:] = 3.0  # 1 D → 0.33 D
     band = edge_band(depth, width_px=1)
-    assert band[:, 4:8].all() and not band[:, :4].any() and not band[:, 9:].any()
+    assert band[:, 4:8].all() and not band[:, :4].any() and not band[:, 8:].any()
     smooth = 1.0 / np.linspace(2.0, 1.5, 12)[None, :] * np.ones((10, 1))
     assert not edge_band(smooth).any()
+
+
+def test_edge_band_of_a_step_is_2_width_plus_2_columns():
+    # A vertical step between columns 9 and 10: both are edge pixels, and every pixel of a row
+    # is nearest to the edge pixel in its own row, so the band is columns 9 − w … 10 + w.
+    depth = np.full((8, 30), 2.0)
+    depth[:, 10:] = 0.5  # 0.5 D → 2 D
+    for width, first, last in ((0, 9, 10), (2, 7, 12), (2.9, 7, 12), (3, 6, 13)):
+        band = edge_band(depth, width_px=width)
+        columns = np.flatnonzero(band.all(axis=0))
+        assert band.any(axis=0).sum() == columns.size == 2 * int(width) + 2
+        assert (columns[0], columns[-1]) == (first, last)
+
+
+def test_edge_band_is_a_euclidean_disc_around_4_neighbour_edges():
+    # One pixel nearer than its surround: it and its 4 neighbours (not the diagonals) are edge
+    # pixels. Around them a band of 3 px reaches (3, 2) from the centre (√8 from (1, 0)), which
+    # 3 dilations (a diamond, |x| + |y| ≤ 4) would not, and not (3, 3) (√13 > 3).
+    v = np.zeros((21, 21))
+    v[10, 10] = 1.0
+    assert np.array_equal(np.argwhere(vergence_edge_band(v, width_px=0)),
+                          [[9, 10], [10, 9], [10, 10], [10, 11], [11, 10]])
+    band = vergence_edge_band(v, width_px=3)
+    assert band[10 + 3, 10 + 2] and band[10 - 2, 10 + 3] and band[10 + 4, 10]
+    assert not band[10 + 3, 10 + 3] and not band[10 + 5, 10]
+
+
+def test_edge_band_jump_must_exceed_jump_d():
+    v = np.zeros((6, 6))
+    v[:, 3:] = 0.5  # exact in binary: the jump is 0.5 D, no rounding
+    assert not vergence_edge_band(v, jump_d=0.5).any()
+    assert vergence_edge_band(v, jump_d=0.25).any()
+    # a defocus map A − 1/z has the same jumps as the vergence 1/z: the same band
+    assert np.array_equal(vergence_edge_band(2.0 - v, jump_d=0.25),
+                          vergence_edge_band(v, jump_d=0.25))
+    assert not vergence_edge_band(np.full((5, 7), 1.5), jump_d=0).any()  # uniform: no band
+
+
+def test_edge_band_takes_infinite_depth():
+    depth = np.full((6, 8), np.inf)
+    depth[:, :4] = 1.0  # 1 D against 0 D
+    band = edge_band(depth, width_px=1, jump_d=0.99)
+    assert np.array_equal(band.all(axis=0), [0, 0, 1, 1, 1, 1, 0, 0])
+    assert not edge_band(depth, jump_d=1.0).any()
+    assert not edge_band(np.full((4, 4), np.inf)).any()
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: edge_band(np.ones((4, 4)), width_px=-1), "width_px"),
+    (lambda: edge_band(np.ones((4, 4)), width_px=np.nan), "width_px"),
+    (lambda: edge_band(np.ones((4, 4)), jump_d=-0.1), "jump_d"),
+    (lambda: edge_band(np.ones((4, 4)), jump_d=np.inf), "jump_d"),
+    (lambda: edge_band(np.ones((4, 4, 3))), "depth_m"),
+    (lambda: edge_band(np.zeros((4, 4))), "depth_m"),
+    (lambda: vergence_edge_band(np.ones(4)), "vergence_d"),
+    (lambda: vergence_edge_band(np.full((4, 4), np.nan)), "vergence_d"),
+])
+def test_edge_band_rejects_impossible_parameters(call, name):
+    with pytest.raises(VrrInputError, match=name):
+        call()
 
 
 def test_errors():

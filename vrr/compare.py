@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from .errors import VrrInputError
+from .errors import VrrInputError, check_number
 from .layers import LayeredScene
 from .methods import METHODS, render
+from .optics import _depth_to_vergence
 from .scene import Scene
 
 #: Vergence jump between neighbouring pixels, D, that counts as a depth edge for the edge band
@@ -25,33 +26,75 @@ from .scene import Scene
 EDGE_JUMP_D = 0.05
 
 
+def vergence_edge_band(vergence_d, *, width_px=3, jump_d=EDGE_JUMP_D) -> np.ndarray:
+    """Pixels within ``width_px`` (Euclidean) of a depth edge of a vergence or defocus map.
+
+    The rule: an *edge* is a pair of 4-neighbours whose values differ by more than ``jump_d``
+    (strictly), and both pixels of the pair are edge pixels; the *band* is every pixel whose
+    Euclidean distance to the nearest edge pixel (:func:`scipy.ndimage.distance_transform_edt`,
+    centre to centre) is ≤ ``width_px``. A defocus map ``ΔD = A − 1/z`` differs from the
+    vergence ``1/z`` by a constant and a sign, so it gives the same band: pass whichever map.
+
+    Parameters
+    ----------
+    vergence_d : array_like, shape (H, W)
+        Vergence 1/z or defocus ΔD per pixel, diopters, finite.
+    width_px : float
+        Half-width of the band, pixels, ≥ 0 (0: the edge pixels alone; fractions allowed).
+    jump_d : float
+        Difference between 4-neighbours, D, ≥ 0, beyond which they make an edge.
+
+    Returns
+    -------
+    ndarray of bool, shape (H, W)
+        All False where no pair of neighbours differs by more than ``jump_d``.
+    """
+    v = np.asarray(vergence_d, dtype=np.float64)
+    if v.ndim != 2:
+        raise VrrInputError(f"`vergence_d` must be a 2-D map (H, W); got shape {v.shape}")
+    if not np.isfinite(v).all():
+        raise VrrInputError(f"`vergence_d` must be finite everywhere (diopters); "
+                            f"{int((~np.isfinite(v)).sum())} values are NaN or infinite")
+    width = check_number(width_px, "width_px", "pixels", positive=False)
+    jump = check_number(jump_d, "jump_d", "diopters", positive=False)
+    edges = np.zeros(v.shape, bool)
+    dy = np.abs(np.diff(v, axis=0)) > jump
+    dx = np.abs(np.diff(v, axis=1)) > jump
+    edges[1:] |= dy
+    edges[:-1] |= dy
+    edges[:, 1:] |= dx
+    edges[:, :-1] |= dx
+    if not edges.any():  # the transform of a map without edge pixels is no distance at all
+        return edges
+    return ndimage.distance_transform_edt(~edges) <= width
+
+
 def edge_band(depth_m, *, width_px=3, jump_d=EDGE_JUMP_D) -> np.ndarray:
-    """Pixels within ``width_px`` of a depth edge (neighbours ≥ ``jump_d`` apart in vergence).
+    """Pixels within ``width_px`` of a depth edge of a depth map in metres.
+
+    :func:`vergence_edge_band` of the vergence ``1/z``: an edge is a pair of 4-neighbours more
+    than ``jump_d`` apart in vergence, the band every pixel within Euclidean distance
+    ``width_px`` of an edge pixel. (Before, neighbours ``≥ jump_d`` apart made an edge and the
+    band was grown by ``width_px`` binary dilations, a diamond; now the band is a disc, wider
+    on the diagonals, and a jump of exactly ``jump_d`` is no edge.)
 
     Parameters
     ----------
     depth_m : array_like, shape (H, W)
-        Depth, metres (+inf allowed).
-    width_px : int
-        Half-width of the band, pixels.
+        Depth, metres, > 0 (+inf allowed: vergence 0).
+    width_px : float
+        Half-width of the band, pixels, ≥ 0.
     jump_d : float
-        Vergence jump (D) between neighbouring pixels that makes an edge.
+        Vergence difference (D) between 4-neighbours, ≥ 0, beyond which they make an edge.
 
     Returns
     -------
     ndarray of bool, shape (H, W)
     """
-    v = 1.0 / np.asarray(depth_m, dtype=np.float64)
-    edges = np.zeros(v.shape, bool)
-    dy = np.abs(np.diff(v, axis=0)) >= jump_d
-    dx = np.abs(np.diff(v, axis=1)) >= jump_d
-    edges[1:] |= dy
-    edges[:-1] |= dy
-    edges[:, 1:] |= dx
-    edges[:, :-1] |= dx
-    if width_px > 0 and edges.any():
-        edges = ndimage.binary_dilation(edges, iterations=int(width_px))
-    return edges
+    z = np.asarray(depth_m, dtype=np.float64)
+    if z.ndim != 2:
+        raise VrrInputError(f"`depth_m` must be a 2-D map (H, W); got shape {z.shape}")
+    return vergence_edge_band(_depth_to_vergence(z), width_px=width_px, jump_d=jump_d)
 
 
 def errors(image, reference, *, band=None, peak=1.0) -> dict:
