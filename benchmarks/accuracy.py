@@ -106,12 +106,12 @@ except ImportError:
 
 import numpy as np
 import scipy
-from scipy.ndimage import distance_transform_edt
 
 import vrr
 from vrr import layers as L
 from vrr._colour import colour
 from vrr.color import CHANNEL_WAVELENGTHS_NM, encode, srgb_channel_weights
+from vrr.compare import vergence_edge_band
 from vrr.composite import render_slices
 from vrr.eye import Eye
 from vrr.psf import ARCMIN
@@ -319,21 +319,6 @@ def smallest_jump(depth_m) -> float:
     return float(jumps.min()) if jumps.size else math.nan
 
 
-def edge_band(depth_m, accommodation_d, band_px) -> np.ndarray:
-    """Pixels within ``band_px`` of a depth discontinuity (vergence jump > EDGE_JUMP_D)."""
-    v = accommodation_d - defocus_map(depth_m, accommodation_d)  # 1/z
-    edge = np.zeros(v.shape, bool)
-    jump_r = np.abs(np.diff(v, axis=0)) > EDGE_JUMP_D
-    jump_c = np.abs(np.diff(v, axis=1)) > EDGE_JUMP_D
-    edge[:-1] |= jump_r
-    edge[1:] |= jump_r
-    edge[:, :-1] |= jump_c
-    edge[:, 1:] |= jump_c
-    if not edge.any():
-        return edge
-    return distance_transform_edt(~edge) <= band_px
-
-
 # --------------------------------------------------------------------------------------------
 # Metrics
 
@@ -469,9 +454,9 @@ def check_against_simulate(study, eye, flat, s: Setting, img) -> None:
 def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
     flat = study.scene.flatten()
     a, _, _ = eye_state(eye, pupil_mm=PUPIL_MM, **study.focus)
-    band = edge_band(flat.depth_m, a, band_px)
-    min_jump = smallest_jump(flat.depth_m)
     dmap = defocus_map(flat.depth_m, a)
+    band = vergence_edge_band(dmap, width_px=band_px, jump_d=EDGE_JUMP_D)  # ΔD's jumps: 1/z's
+    min_jump = smallest_jump(flat.depth_m)
     t0 = time.perf_counter()
     reps = [render_reference(study.scene, eye, pupil_mm=PUPIL_MM, n_pupil=rays, seed=s,
                              **study.focus) for s in (1, 2)]

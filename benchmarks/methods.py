@@ -34,12 +34,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from vrr import layers as L  # noqa: E402
+from vrr.compare import vergence_edge_band  # noqa: E402
 from vrr.eye import Eye  # noqa: E402
 from vrr.methods import METHODS  # noqa: E402
 from vrr.optics import EyeOptics, ThinLens  # noqa: E402
@@ -68,17 +68,10 @@ def scene(n: int):
 
 
 def edge_band(optics, flat) -> np.ndarray:
-    """Pixels within the largest circle's radius of a depth jump > 0.25 D between neighbours."""
+    """Pixels within the largest circle's radius of a defocus jump > 0.25 D between neighbours."""
     d = optics.defocus_map(flat.depth_m)
-    jump = np.zeros(d.shape, bool)
-    dr = np.abs(np.diff(d, axis=0)) > EDGE_JUMP_D
-    dc = np.abs(np.diff(d, axis=1)) > EDGE_JUMP_D
-    jump[:-1] |= dr
-    jump[1:] |= dr
-    jump[:, :-1] |= dc
-    jump[:, 1:] |= dc
     radius = float(np.max(optics.blur_diameter_px(d, pixel_pitch_rad=flat.pixel_pitch_rad))) / 2
-    return distance_transform_edt(~jump) <= radius
+    return vergence_edge_band(d, width_px=radius, jump_d=EDGE_JUMP_D)
 
 
 def run_case(label, make_optics, layered, *, repeats, ref_pupil, say):
