@@ -88,14 +88,14 @@ class Preset:
 # docs/accuracy.md, whose "Quality presets" table puts each rerun's numbers beside these). The
 # errors are deterministic and reproduce exactly on a rerun; the times vary by ~10 % between
 # runs on the shared machine. Rerun and update these constants when the engine changes.
-MEASURED_BY = ("benchmarks/accuracy.py, run 2026-12-13 14:28 UTC on an Intel Xeon (2 cores), "
-               "vrr 959abef")
+MEASURED_BY = ("benchmarks/accuracy.py, run 2026-12-13 17:08 UTC on an Intel Xeon (2 cores), "
+               "vrr 5bbfd0f")
 
 PRESETS: dict[str, Preset] = {
     "draft": Preset(
         "draft", step_d=1 / 4, crop_energy=0.999, wavelengths_per_channel=1,
         precision="single", psnr_db=41.48, worst_psnr_db=36.52, edge_rmse=0.0199,
-        delta_e2000=1.01, relative_time=0.05,
+        delta_e2000=1.01, relative_time=0.06,
         summary="quick look: one wavelength per channel, 1/4 D slices"),
     "standard": Preset(
         "standard", step_d=1 / 4, crop_energy=0.999, wavelengths_per_channel=3,
@@ -105,7 +105,7 @@ PRESETS: dict[str, Preset] = {
     "high": Preset(
         "high", step_d=1 / 16, crop_energy=0.999, wavelengths_per_channel="spectral",
         precision="single", psnr_db=43.13, worst_psnr_db=38.46, edge_rmse=0.0178,
-        delta_e2000=0.60, relative_time=1.8,
+        delta_e2000=0.60, relative_time=1.7,
         summary="full spectrum (31 wavelengths), 1/16 D slices: the most accurate on the front"),
 }
 
