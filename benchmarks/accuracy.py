@@ -70,6 +70,9 @@ box at 0.3 m, fixating 0.5 m: −2 … +2 D; 2′ pixels). Controls, not in the 
 plane in focus (ΔD = 0) and 1 D out of focus, accommodation given so the plane lies on a slice
 centre at every step — their error is only the missing diffraction of the reference plus the
 kernel crop (and, in the study scenes, the same diffraction difference sits under every setting).
+Gap scenes, only for the occlusion gap and not in the totals: the bar 0.375 D in front of the wall
+(at 0.727 m), fixated and blurred — an occluding edge whose jump lies between the 0.25 D default
+gap and 0.5 D, which a 0.5 D gap would blend instead of occluding.
 
 Where the reference is no ground truth: it has no diffraction. At 6 mm the Airy disc is
 0.22 mrad (0.77′, under a pixel) and geometric blur dominates beyond |ΔD| ≈ 0.04 D
@@ -145,6 +148,8 @@ TIME_TIE = 0.10
 LARGE_PX = 1024 * 1024
 #: Occlusion gaps (D) tried at the default setting (vrr's default: 0.25 D).
 GAPS = (0.25, 0.5, 1.0)
+#: Depth jump (D) of the gap scenes' occluding edge: between the default gap and 0.5 D.
+SHALLOW_JUMP_D = 0.375
 
 
 # --------------------------------------------------------------------------------------------
@@ -262,6 +267,7 @@ class Study:
     focus_m: float | None = None
     accommodation_d: float | None = None
     control: bool = False
+    gap_only: bool = False  # rendered only for the occlusion gap, not in the sweep or totals
 
     @property
     def focus(self) -> dict:
@@ -276,11 +282,13 @@ def build_scenes(n: int) -> list[Study]:
     coffee = L.texture("coffee", shape=(n, n))
     c0, c1 = int(0.375 * n), int(0.625 * n)
 
-    def bar_scene():
-        return L.layered_scene([L.bar((n, n), depth_m=0.5, columns=(c0, c1), rgb=coffee,
+    def bar_scene(depth_m=0.5):
+        return L.layered_scene([L.bar((n, n), depth_m=depth_m, columns=(c0, c1), rgb=coffee,
                                       name="bar"),
                                 L.plane(wall, depth_m=1.0, name="wall")],
                                pixel_pitch_rad=arcmin)
+
+    shallow = 1 / (1 + SHALLOW_JUMP_D)  # the bar SHALLOW_JUMP_D in front of the wall at 1 m
 
     box = np.zeros((n, n), bool)
     box[int(0.3 * n):int(0.6 * n), int(0.55 * n):int(0.85 * n)] = True
@@ -306,7 +314,18 @@ def build_scenes(n: int) -> list[Study]:
               accommodation_d=1.0, control=True),
         Study("control: plane at −1 D", plane, "one plane at 1 m, A = 0 D (ΔD = −1 D)",
               accommodation_d=0.0, control=True),
+        Study("gap: shallow sharp occluder", bar_scene(shallow),
+              f"bar at {shallow:.3f} m fixated, wall at 1 m (+{SHALLOW_JUMP_D:g} D)",
+              focus_m=shallow, gap_only=True),
+        Study("gap: shallow blurred occluder", bar_scene(shallow),
+              f"bar at {shallow:.3f} m (−{SHALLOW_JUMP_D:g} D), wall at 1 m fixated",
+              focus_m=1.0, gap_only=True),
     ]
+
+
+def swept(studies) -> list[str]:
+    """Names of the study scenes the settings are swept on and totalled over."""
+    return [s.name for s in studies if not (s.control or s.gap_only)]
 
 
 def smallest_jump(depth_m) -> float:
@@ -469,6 +488,9 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
     pitch = study.scene.pixel_pitch_rad / ARCMIN
     banks = {}
     rows = {}
+    if study.gap_only:
+        grid, methods = (), {}
+        banks[(BASELINE[2], BASELINE[3])] = TimedBank(eye, pitch, BASELINE[2], BASELINE[3])
     for s in grid:
         key = (s.wavelengths, s.precision)
         if key not in banks:
@@ -523,7 +545,7 @@ def run_scene(study: Study, grid, eye, rays, band_px, methods, log) -> dict:
 
 def aggregate(results, studies, grid) -> dict:
     """Per setting: time summed over the study scenes; errors averaged (max: the largest)."""
-    names = [s.name for s in studies if not s.control]
+    names = swept(studies)
     edged = [n for n in names if results[n]["band_px"] > 0]
     out = {}
     for s in grid:
@@ -543,7 +565,7 @@ def aggregate(results, studies, grid) -> dict:
 
 def method_aggregates(results, studies, methods) -> dict:
     """Per method that ran on every study scene: mean PSNR and ΔE₀₀, total time."""
-    names = [s.name for s in studies if not s.control]
+    names = swept(studies)
     out = {}
     for m in methods:
         rs = [results[n]["methods"].get(m) for n in names]
@@ -655,7 +677,8 @@ def fmt(x, spec):
 
 def write_markdown(path: Path, png: Path, info, args, studies, results, grid, agg, front,
                    elapsed, methods):
-    names = [s.name for s in studies if not s.control]
+    names = swept(studies)
+    gapped = [s.name for s in studies if s.gap_only]
     base = agg[Setting(*BASELINE)]
     lines = [
         "# Accuracy against time",
@@ -832,11 +855,13 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
               "Not a time trade, but the one other accuracy setting of the slicing engine "
               "(`occlusion_gap_d`, :mod:`vrr.composite`): slices closer in depth than the gap "
               "blend as one surface, farther ones occlude. At the default setting, per scene "
-              "PSNR (dB) / edge RMSE / ΔE₀₀:", "",
-              "| gap | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+              "(the study scenes, then the gap scenes: an occluding edge "
+              f"{SHALLOW_JUMP_D:g} D deep) PSNR (dB) / edge RMSE / ΔE₀₀:", "",
+              "| gap | " + " | ".join(names + gapped) + " |",
+              "|---|" + "---|" * len(names + gapped)]
     for gap in GAPS:
         cells = []
-        for n in names:
+        for n in names + gapped:
             x = results[n]["gaps"][gap]
             cells.append(f"{x['psnr']:.1f} / {fmt(x['edge'], '.4f')} / {x['de']:.2f}")
         lines.append(f"| {gap:g} D{' (default)' if gap == 0.25 else ''} | "
@@ -910,7 +935,7 @@ def conclusions(agg, front, results, studies, grid, methods) -> list[str]:
     """The reading of this run's numbers (every figure below is computed, not typed in)."""
     b = Setting(*BASELINE)
     base = agg[b]
-    names = [s.name for s in studies if not s.control]
+    names = swept(studies)
     out = []
     tol_db, tol_de = PARETO_TOLERANCE
     # The front.
@@ -1020,19 +1045,35 @@ def conclusions(agg, front, results, studies, grid, methods) -> list[str]:
                                            for gap, x in r.items())
                        for n, r in occl_gap.items()) + ".")
         default_gap = GAPS[0]
+        gapped = [s.name for s in studies if s.gap_only]
+        mean = {gap: {k: float(np.mean([results[n]["gaps"][gap]["psnr"] for n in ns]))
+                      for k, ns in (("study", names), ("gap", gapped)) if ns} for gap in GAPS}
+        if gapped:
+            out.append(f"- **An occluding edge {SHALLOW_JUMP_D:g} D deep**, between the "
+                       f"default gap and {GAPS[1]:g} D (the gap scenes, not in the totals): "
+                       + "; ".join(f"{n.removeprefix('gap: ')} " + ", ".join(
+                           f"{gap:g} D → {x['psnr']:.1f} dB"
+                           for gap, x in results[n]["gaps"].items()) for n in gapped) + ".")
         for gap in GAPS[1:]:
-            if all(results[n]["gaps"][gap]["psnr"] >= results[n]["gaps"][default_gap]["psnr"]
-                   - PARETO_TOLERANCE[0] for n in names):
+            wins = all(results[n]["gaps"][gap]["psnr"] >= results[n]["gaps"][default_gap]["psnr"]
+                       - PARETO_TOLERANCE[0] for n in names + gapped)
+            if wins:
                 jumps = min(_jumps(results[n]) for n in occl) if occl else math.nan
-                wide = np.mean([results[n]["gaps"][gap]["psnr"] for n in names])
-                narrow = np.mean([results[n]["gaps"][default_gap]["psnr"] for n in names])
                 out.append(f"- A {gap:g} D gap is as good as {default_gap:g} D or better on "
-                           f"every study scene here (mean PSNR {wide:.2f} against "
-                           f"{narrow:.2f} dB), "
-                           f"but its occluding edges are depth jumps of {jumps:.2f} D or more; "
-                           f"a real edge whose jump lies between {default_gap:g} and {gap:g} D "
-                           "would blend (a halo) instead of occluding. Worth a study of its own "
-                           "before changing the default.")
+                           f"every scene here (study scenes' mean PSNR "
+                           f"{mean[gap]['study']:.2f} against {mean[default_gap]['study']:.2f} "
+                           f"dB), the gap scenes included: a candidate for the default. The "
+                           f"study's occluding edges are jumps of {jumps:.2f} D or more.")
+                break
+            if gapped and mean[gap]["study"] > mean[default_gap]["study"]:
+                out.append(f"- **The default gap stays {default_gap:g} D.** A {gap:g} D gap "
+                           f"gains on the study scenes (mean PSNR {mean[gap]['study']:.2f} "
+                           f"against {mean[default_gap]['study']:.2f} dB: their steep surfaces "
+                           f"occlude themselves less) but blends an occluding edge whose depth "
+                           f"jump is under {gap:g} D instead of occluding it: the gap scenes' "
+                           f"mean {mean[gap]['gap']:.2f} against "
+                           f"{mean[default_gap]['gap']:.2f} dB, a halo at every edge that "
+                           f"shallow.")
                 break
     # Methods.
     if methods:
@@ -1096,6 +1137,11 @@ def main(argv=None):
         log(f"{st.name}: {st.what}")
         t0 = time.perf_counter()
         results[st.name] = run_scene(st, grid, eye, args.rays, args.band, methods, log)
+        if st.gap_only:
+            log("  occlusion gap only: " + ", ".join(
+                f"{gap:g} D → PSNR {x['psnr']:.1f} dB" for gap, x in
+                results[st.name]["gaps"].items()))
+            continue
         rows = results[st.name]["rows"]
         bs = rows[Setting(*BASELINE)]
         log(f"  {len(rows)} settings in {time.perf_counter() - t0:.0f} s; default: "
@@ -1110,7 +1156,7 @@ def main(argv=None):
             f"edge {r['edge']:.4f}  ΔE00 {r['de']:.3f}")
     png = out / "accuracy_pareto.png"
     plot(agg, front, Setting(*BASELINE), png,
-         f"vrr accuracy–time study: {len([s for s in studies if not s.control])} layered "
+         f"vrr accuracy–time study: {len(swept(studies))} layered "
          f"scenes {args.size}² px, {EYE_FILE}, {PUPIL_MM:g} mm; reference 2×{args.rays} rays; "
          f"{info['cpu']}, {info['date']}", method_aggregates(results, studies, methods))
     elapsed = time.perf_counter() - started
