@@ -51,7 +51,10 @@ Occlusion only across a depth gap
     blended, not occluded (a bright halo as wide as the blur difference across the jump, e.g.
     about 1.3 px of σ for 0.25 D at 5 px/D); a steep continuous surface whose slices lie more
     than the gap apart within one blur radius occludes itself slightly (the same test from −4 to
-    +4 D over 160 px: 0.079 with 0.25 D, 0.039 with 0.5 D, 0.018 with 1 D).
+    +4 D over 160 px: 0.079 with 0.25 D, 0.039 with 0.5 D, 0.018 with 1 D). Against the
+    reference renderer (docs/accuracy.md) a 0.5 D gap gains on the study's steep surfaces
+    (mean 43.05 → 44.57 dB) but costs 1.7–1.9 dB at an occluding edge 0.375 D deep, which it
+    blends: the default stays 0.25 D.
 
 Hidden parts of a layer
     Where a pixel's farthest slice is nearer than slice k by more than the gap, slice k is hidden
