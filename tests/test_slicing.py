@@ -70,6 +70,22 @@ def test_weights_sum_to_one_and_centroid_is_the_defocus(d, step):
     assert set(ks) | set(plan.skipped) == set(range(ks[0], ks[-1] + 1))
 
 
+@pytest.mark.parametrize("shape, low, high", [((700, 120), -1.0, 1.0), ((300, 257), -6.0, 6.0)])
+def test_counts_and_boxes_are_those_of_the_pixels_over_many_blocks(shape, low, high):
+    """Blocks of rows (2¹⁶ pixels each), slices beyond one 64-slice word of presence bits, and
+    patches at random depths: every slice's pixel count and box are exactly its pixels'."""
+    rng = np.random.default_rng(shape[0])  # seed: any
+    d = rng.uniform(low, high, shape)
+    d[100:140, 10:30] = high + 7  # a patch far beyond the rest: slices with a gap between
+    plan = plan_slices(d, step_d=0.1)
+    assert plan.slices[-1].index - plan.slices[0].index > 64
+    for k, w in dense_weights(plan).items():
+        sl = next(s for s in plan.slices if s.index == k)
+        rows, cols = np.nonzero(w)
+        assert sl.pixel_count == rows.size
+        assert sl.box == (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
+
+
 def test_storage_is_one_frame_whatever_the_slices_and_boxes_are_cropped():
     """Hundreds of slices over a depth ramp: 6 bytes per pixel in all, not H×W per slice."""
     d = np.broadcast_to(np.linspace(-20, 20, 800), (50, 800))

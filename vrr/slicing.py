@@ -216,9 +216,13 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
     below = np.empty((height, width), dtype=np.int16 if small else np.int32)
     frac = np.empty((height, width), dtype=np.float32)
     count = int(span) + 3
-    # Per slice (offset from `lowest`): pixel count and bounding box, gathered block by block.
+    # Per slice (offset from `lowest`): pixel count, and the rows and columns it is present in
+    # as bits (one uint64 word per 64 slices): OR-reductions over a block, which numpy runs
+    # without the GIL, where per-slice presence tables of np.bincount would not.
+    words = -(-count // 64)
     pixel_count = np.zeros(count, dtype=np.int64)
-    box = np.array([[height, 0, width, 0]] * count, dtype=np.int64)
+    row_bits = np.zeros((words, height), dtype=np.uint64)
+    col_bits = np.zeros((words, width), dtype=np.uint64)
     block_rows = max(1, 2**16 // width)
     for r in range(0, height, block_rows):
         t = d[r:r + block_rows].astype(np.float64) / step
@@ -231,11 +235,20 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
         f[f == 1] = 0
         below[r:r + block_rows] = k
         frac[r:r + block_rows] = f
-        offset = (k - lowest).astype(np.intp)
+        offset = (k - lowest).astype(np.int64)
         upper = f > 0
         # A pixel is on slice k and, where f > 0, on k + 1.
-        _count_and_box(offset, None, r, pixel_count, box)
-        _count_and_box(offset + 1, upper, r, pixel_count, box)
+        # one count of (slice, upper) pairs: [k, 0] on k alone, [k, 1] on k and k + 1
+        pairs = np.bincount((2 * offset + upper).ravel(), minlength=2 * count).reshape(count, 2)
+        pixel_count += pairs.sum(axis=1)
+        pixel_count[1:] += pairs[:-1, 1]
+        _lay_presence(offset, upper, row_bits[:, r:r + block_rows], col_bits)
+    box = np.array([[height, 0, width, 0]] * count, dtype=np.int64)
+    for i in np.flatnonzero(pixel_count):
+        bit = np.uint64(1) << np.uint64(i % 64)
+        rows = np.flatnonzero(row_bits[i // 64] & bit)
+        cols = np.flatnonzero(col_bits[i // 64] & bit)
+        box[i] = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
     grid = _Grid(below=below, frac=frac)
     slices = []
     for i in np.flatnonzero(pixel_count):
@@ -249,36 +262,20 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
                      grid=grid)
 
 
-def _count_and_box(keys: np.ndarray, where, row0: int, pixel_count, box) -> None:
-    """Add a block's pixels (rows from ``row0``) on slices ``keys`` (offsets; only ``where``,
-    if given) to each slice's pixel count and bounding box ``[r0, r1, c0, c1]``."""
-    keys_shape = keys.shape
-    rows, cols = np.indices(keys_shape)
-    if where is not None:
-        keys, rows, cols = keys[where], rows[where], cols[where]
-    else:
-        keys, rows, cols = keys.ravel(), rows.ravel(), cols.ravel()
-    if keys.size == 0:
-        return
-    lo = int(keys.min())
-    local = keys - lo
-    n = int(local.max()) + 1
-    pixel_count[lo:lo + n] += np.bincount(local, minlength=n)
-    for coord, extent, shift, (first, last) in ((rows, keys_shape[0], row0, (0, 1)),
-                                                (cols, keys_shape[1], 0, (2, 3))):
-        # the first and last row (column) of each slice in the block
-        if n * extent <= 2**22:  # a presence table: slice × row (column)
-            table = np.bincount(local * extent + coord, minlength=n * extent).reshape(
-                n, extent) > 0
-            present = table.any(axis=1)
-            smallest = table.argmax(axis=1)  # the first True
-            largest = extent - 1 - table[:, ::-1].argmax(axis=1)
-        else:
-            smallest = np.full(n, np.iinfo(np.int64).max)
-            largest = np.full(n, -1)
-            np.minimum.at(smallest, local, coord)
-            np.maximum.at(largest, local, coord)
-            present = largest >= 0
-        seg = box[lo:lo + n]
-        seg[present, first] = np.minimum(seg[present, first], smallest[present] + shift)
-        seg[present, last] = np.maximum(seg[present, last], largest[present] + shift + 1)
+def _lay_presence(offset: np.ndarray, upper: np.ndarray, row_bits: np.ndarray,
+                  col_bits: np.ndarray) -> None:
+    """OR into ``row_bits`` (words, block rows) and ``col_bits`` (words, W) the slices a block
+    of pixels is on: slice ``offset`` everywhere and ``offset + 1`` where ``upper``, slice i as
+    bit i % 64 of word i // 64."""
+    lo, hi = int(offset.min()), int(offset.max()) + 1  # slices lo … hi (hi from `upper`)
+    for word in range(lo // 64, hi // 64 + 1):
+        rel = offset - 64 * word  # the lower slice's bit in this word, if it is in [0, 64)
+        # Shifts of 64 or more (or negative) are undefined: out-of-word slices shift by 0 and
+        # are masked off.
+        lower = (rel >= 0) & (rel < 64)
+        bits = np.left_shift(lower.astype(np.uint64), np.where(lower, rel, 0).astype(np.uint64))
+        rel += 1
+        higher = upper & (rel >= 0) & (rel < 64)
+        bits |= np.left_shift(higher.astype(np.uint64), np.where(higher, rel, 0).astype(np.uint64))
+        row_bits[word] |= np.bitwise_or.reduce(bits, axis=1)
+        col_bits[word] |= np.bitwise_or.reduce(bits, axis=0)
