@@ -196,7 +196,7 @@ def _cmd_simulate(args):
     optics = _simulation_optics(args)
     budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
               else _available_memory_bytes() // 2)
-    # Measured peak of an untiled render: 6.3–7.7× the float32 RGB frame (README, "Memory").
+    # Measured peak of an untiled render: 6.3–7.8× the float32 RGB frame (README, "Memory").
     per_px = 10 * scene.rgb.itemsize * scene.rgb.shape[2]  # with a margin
     resident = scene.rgb.nbytes * 2 + scene.depth_m.size * 12  # scene, output, defocus map
     tile = args.tile_px
