@@ -70,14 +70,18 @@ def test_weights_sum_to_one_and_centroid_is_the_defocus(d, step):
     assert set(ks) | set(plan.skipped) == set(range(ks[0], ks[-1] + 1))
 
 
-@pytest.mark.parametrize("shape, low, high", [((700, 120), -1.0, 1.0), ((300, 257), -6.0, 6.0)])
-def test_counts_and_boxes_are_those_of_the_pixels_over_many_blocks(shape, low, high):
+@pytest.mark.parametrize("shape, low, high, step", [
+    ((700, 120), -1.0, 1.0, 0.1),    # two blocks of rows, slices in two 64-slice words
+    ((300, 257), -6.0, 6.0, 0.1),    # four words
+    ((150, 40), -20.0, 20.0, 0.01),  # a block spans 63 words: boxes widened pixel by pixel
+])
+def test_counts_and_boxes_are_those_of_the_pixels_over_many_blocks(shape, low, high, step):
     """Blocks of rows (2¹⁶ pixels each), slices beyond one 64-slice word of presence bits, and
-    patches at random depths: every slice's pixel count and box are exactly its pixels'."""
+    pixels at random depths: every slice's pixel count and box are exactly its pixels'."""
     rng = np.random.default_rng(shape[0])  # seed: any
     d = rng.uniform(low, high, shape)
     d[100:140, 10:30] = high + 7  # a patch far beyond the rest: slices with a gap between
-    plan = plan_slices(d, step_d=0.1)
+    plan = plan_slices(d, step_d=step)
     assert plan.slices[-1].index - plan.slices[0].index > 64
     for k, w in dense_weights(plan).items():
         sl = next(s for s in plan.slices if s.index == k)

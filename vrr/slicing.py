@@ -218,9 +218,12 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
     count = int(span) + 3
     # Per slice (offset from `lowest`): pixel count, and the rows and columns it is present in
     # as bits (one uint64 word per 64 slices): OR-reductions over a block, which numpy runs
-    # without the GIL, where per-slice presence tables of np.bincount would not.
+    # without the GIL, where per-slice presence tables of np.bincount would not. A block whose
+    # slices span more than a few words (a noisy map over a huge range) updates the boxes
+    # pixel by pixel instead, which costs the same whatever the span.
     words = -(-count // 64)
     pixel_count = np.zeros(count, dtype=np.int64)
+    box = np.array([[height, 0, width, 0]] * count, dtype=np.int64)
     row_bits = np.zeros((words, height), dtype=np.uint64)
     col_bits = np.zeros((words, width), dtype=np.uint64)
     block_rows = max(1, 2**16 // width)
@@ -242,13 +245,17 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
         pairs = np.bincount((2 * offset + upper).ravel(), minlength=2 * count).reshape(count, 2)
         pixel_count += pairs.sum(axis=1)
         pixel_count[1:] += pairs[:-1, 1]
-        _lay_presence(offset, upper, row_bits[:, r:r + block_rows], col_bits)
-    box = np.array([[height, 0, width, 0]] * count, dtype=np.int64)
+        if (int(offset.max()) + 1) // 64 - int(offset.min()) // 64 < PRESENCE_WORDS:
+            _lay_presence(offset, upper, row_bits[:, r:r + block_rows], col_bits)
+        else:
+            _widen_boxes(offset, upper, r, box)
     for i in np.flatnonzero(pixel_count):
         bit = np.uint64(1) << np.uint64(i % 64)
         rows = np.flatnonzero(row_bits[i // 64] & bit)
         cols = np.flatnonzero(col_bits[i // 64] & bit)
-        box[i] = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        if rows.size:
+            box[i] = (min(box[i, 0], rows[0]), max(box[i, 1], rows[-1] + 1),
+                      min(box[i, 2], cols[0]), max(box[i, 3], cols[-1] + 1))
     grid = _Grid(below=below, frac=frac)
     slices = []
     for i in np.flatnonzero(pixel_count):
@@ -260,6 +267,25 @@ def plan_slices(defocus_d, *, step_d: float = 0.125) -> SlicePlan:
     skipped = tuple(k for k in range(slices[0].index, slices[-1].index + 1) if k not in active)
     return SlicePlan(shape=(height, width), step_d=step, slices=slices, skipped=skipped,
                      grid=grid)
+
+
+#: Words of presence bits (64 slices each) a block of the plan may span and still be laid as
+#: bits; one spanning more has its boxes widened pixel by pixel (:func:`_widen_boxes`).
+PRESENCE_WORDS = 4
+
+
+def _widen_boxes(offset: np.ndarray, upper: np.ndarray, row0: int, box: np.ndarray) -> None:
+    """Widen each slice's box ``[r0, r1, c0, c1]`` to hold the block's pixels on it (rows from
+    ``row0``): slice ``offset`` everywhere and ``offset + 1`` where ``upper``."""
+    rows, cols = np.indices(offset.shape)
+    rows += row0
+    for keys, where in ((offset, None), (offset + 1, upper)):
+        k, r, c = ((keys.ravel(), rows.ravel(), cols.ravel()) if where is None
+                   else (keys[where], rows[where], cols[where]))
+        np.minimum.at(box[:, 0], k, r)
+        np.maximum.at(box[:, 1], k, r + 1)
+        np.minimum.at(box[:, 2], k, c)
+        np.maximum.at(box[:, 3], k, c + 1)
 
 
 def _lay_presence(offset: np.ndarray, upper: np.ndarray, row_bits: np.ndarray,
