@@ -15,6 +15,10 @@ the blurred layers (colour·weight) simply added — no bounding boxes, no crop,
 handling. Both use the same PSF bank, computed once and timed separately ("where the time goes").
 Artifacts are counted on the in-focus occluder edge: the straightforward sum lets the blurred
 background bleed over the in-focus box (a bright halo) where vrr's compositing does not.
+
+Also reported: the FFT floor (one forward and one inverse transform per active slice and channel
+over its box and kernel support), vrr's own transforms (counted from its layer plan, and timed
+alone: the lower bound of its method) and the render's peak memory (tracemalloc).
 """
 
 from __future__ import annotations
