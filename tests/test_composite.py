@@ -334,6 +334,28 @@ def test_in_focus_black_bar_before_blurred_texture_stays_within_the_texture():
     assert near.max() <= texture.max() + 1e-6 and near.min() >= texture.min() - 1e-6
 
 
+@pytest.mark.parametrize("shape, sigma_per_d, budget", [
+    ((1500, 200), 4.5, None),     # two strips of the default size
+    ((120, 120), 2.0, 260_000),   # a budget that cuts the slices into strips thinner than 2 radii
+])
+def test_opaque_blurred_occluder_hides_a_bright_background_across_strip_seams(
+        shape, sigma_per_d, budget):
+    """Coverage that sums to 1 over overlapping strips must be exactly 1: behind an opaque
+    occluder an HDR background (10⁴ × the occluder) must not leak through, even by a step."""
+    h, w = shape
+    m = 30 if budget is None else 12
+    d = np.full(shape, 0.25)
+    d[m:-m, m:-m] = -2.0  # the occluder, nearer (descending order: smaller ΔD is nearer)
+    rgb = np.full(shape + (1,), 1e4, np.float32)
+    rgb[m:-m, m:-m] = 1.0
+    lines = []
+    out = render_slices(rgb, d, lambda dd, c: gaussian(sigma_per_d * abs(dd)) if dd else IDENTITY,
+                        shared_kernel=True, max_memory_bytes=budget, explain=lines.append)
+    assert any(" strips of " in line for line in lines)  # the slices are cut into strips
+    inner = out[m + 30:-m - 30, m + 30:-m - 30, 0] if budget is None else out[40:-40, 40:-40, 0]
+    np.testing.assert_array_equal(inner, 1.0)
+
+
 def test_occluder_coverage_is_kept_to_its_16_bit_step():
     """Occluder coverage is stored in steps of 1/65535: the image seen past a blurred occluder
     is within that (and float32 round-off) of the exact value, and a full occluder hides all."""

@@ -122,9 +122,9 @@ Strips and threads
 Memory
     The render holds H×W×C sums and weights (float32), occluder coverages and occluding coverages
     (uint16 steps of 1/65535: they only decide visibility, through min(1, ·), so they are summed
-    with saturation, each strip's share rounded on its own: within half a step, 7.6·10⁻⁶, and a
-    step where two strips overlap, with 0 and 1 exact), the farness map (int16) and the slice
-    plan (6 bytes per pixel); per slice, its planes over the
+    with saturation and kept to within 7.6·10⁻⁶, with 0 and 1 exact: a slice's own are summed
+    over its strips in float32 and each row rounded once, when no later strip reaches it), the
+    farness map (int16) and the slice plan (6 bytes per pixel); per slice, its planes over the
     working box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids
     and its blurred planes (the strips in flight are bounded to about one RGB frame, or one strip
     per thread where strips are larger: fewer would leave cores idle); and the
@@ -317,12 +317,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         # is already making them (or has made them) when a strip waits here.
         parts = _blur_strip(layer, planes.result(), index, channels, shared_kernel, kernels,
                             fft_workers)
-        if not layer.occludes:
-            return parts
-        # An occluder's blurred weight B_c(α) and coverage B_c(ω) = B_c(α) + B_c(ω − α), as the
-        # 16-bit steps they are kept in, made here on the strip's core rather than the main one.
-        return [(c, colour, cover, None if cover is None else _coverage(cover.copy()),
-                 None if cover is None else _coverage(np.add(excess, cover, out=excess)))
+        # An occluder's blurred coverage B_c(ω) = B_c(α) + B_c(ω − α), made on the strip's core.
+        return [(c, colour, cover, excess if excess is None else np.add(excess, cover, out=excess))
                 for c, colour, cover, excess in parts]
 
     # Work goes out in units: a layer's planes (the fill of its hidden parts), then its strips
@@ -369,20 +365,20 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                     min(occluded[0], r0), max(occluded[1], r1), min(occluded[2], c0),
                     max(occluded[3], c1))
             r0, r1, c0, c1 = layer.out
-            if layer.occludes:  # B_c(α) and B_c(ω), as 16-bit fractions, summed over strips
-                keep = np.empty((cover_planes, r1 - r0, c1 - c0), np.uint16)
-                occluding = np.empty((cover_planes, r1 - r0, c1 - c0), np.uint16)
-                laid = 0  # rows of the out box the strips so far have reached
-            for _ in layer.strips:
+            # An occluder's blurred weight B_c(α) and coverage B_c(ω), summed over its strips.
+            sums = _StripSums(cover_planes, layer.strips, c1 - c0) if layer.occludes else None
+            for j, _ in enumerate(layer.strips):
                 fill()
                 _, (a, b), future = queue.popleft()
                 parts = future.result()
                 del future  # it holds the strip's results until dropped
+                if sums is not None:
+                    sums.begin(j)
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
                 # Visibility only where an occluder's blurred coverage has been laid (1 elsewhere).
                 part = _overlap((r0 + a, r0 + b, c0, c1), occluded)
                 visible = None
-                for c, colour_c, cover, *steps in parts:
+                for c, colour_c, cover, whole in parts:
                     w = 0 if shared_kernel else c
                     if part is not None and (visible is None or not shared_kernel):
                         there, local = part
@@ -394,20 +390,19 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                         colour_c[local] *= visible
                     total[(c,) + box] += colour_c
                     if cover is not None:
-                        if layer.occludes:
-                            _lay(keep[w], steps[0], a, laid)
-                            _lay(occluding[w], steps[1], a, laid)
+                        if sums is not None:
+                            sums.add(w, cover, whole)
                         if part is not None:
                             cover[local] *= visible
                         weight[(w,) + box] += cover
-                    del colour_c, cover, steps
+                    del colour_c, cover, whole
                 del parts
-                if layer.occludes:
-                    laid = b
+                if sums is not None:
+                    sums.end()
             planes_f.pop(i, None)
-            if layer.occludes:
-                pending.append((here, layer.out, keep, occluding))
-                keep = occluding = None
+            if sums is not None:
+                pending.append((here, layer.out, sums.keep, sums.whole))
+                sums = None
             if progress is not None:
                 progress(i + 1, len(layers))
     del summed, surface, pending
@@ -422,8 +417,9 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
 
 
 #: Occluder coverage is stored in steps of 1/COVERAGE_STEPS (uint16): at most 7.6·10⁻⁶ from
-#: its float value (a step, 1.5·10⁻⁵, where two strips' rounded shares add), far below what a
-#: visible occluder edge needs, and 0 and 1 exact.
+#: its float value, far below what a visible occluder edge needs, and 0 and 1 exact. (Rounding
+#: each strip's share on its own instead would let a sum of 1 fall a few steps short where
+#: strips overlap: a bright background would leak through an opaque occluder.)
 COVERAGE_STEPS = 65535
 
 
@@ -442,14 +438,68 @@ def _saturating_add(into: np.ndarray, steps: np.ndarray) -> None:
     into += room
 
 
-def _lay(into: np.ndarray, steps: np.ndarray, first: int, laid: int) -> None:
-    """A strip's coverage steps onto rows ``first``… of ``into``: added (with saturation) on the
-    rows before ``laid``, which the previous strip reached too, and copied on the rows after."""
-    end = first + steps.shape[0]
-    split = min(max(laid, first), end)
-    if split > first:
-        _saturating_add(into[first:split], steps[:split - first])
-    into[split:end] = steps[split - first:]
+class _StripSums:
+    """An occluding slice's blurred weight B_c(α) and coverage B_c(ω) over its out box, as 16-bit
+    fractions (``keep``, ``whole``: planes × rows × columns), from its strips in order.
+
+    Strips overlap by the kernel's reach, so a row may get shares from several. Each row is summed
+    in float32 over the strips that reach it and rounded once, when no later strip reaches it:
+    rounding each strip's share on its own would let a sum of 1 fall a few steps short, and a
+    bright background would leak through an opaque occluder. The rows only one strip reaches
+    are rounded at once; only the shared ones wait, in a buffer a few kernel radii tall.
+    """
+
+    def __init__(self, planes: int, strips, columns: int):
+        rows = strips[-1][1]
+        self.keep = np.empty((planes, rows, columns), np.uint16)
+        self.whole = np.empty((planes, rows, columns), np.uint16)
+        self.strips, self.planes, self.columns = strips, planes, columns
+        self.open = np.zeros((2, planes, 0, columns), np.float32)  # rows [open_row, …) waiting
+        self.open_row = 0
+
+    def begin(self, j: int) -> None:
+        """Strip j comes next: its rows ``[a, b)`` of the out box."""
+        a, b = self.a, self.b = self.strips[j]
+        before = self.strips[j - 1][1] if j else a          # rows below it earlier strips reached
+        self.after = self.strips[j + 1][0] if j + 1 < len(self.strips) else b  # later ones start
+        own = (max(a, before), min(b, self.after))  # rows no other strip reaches
+        self.own = own if own[1] > own[0] else None
+        if self.own is None:  # thin strips: every row shared, the waiting rows grow to b
+            grown = np.zeros((2, self.planes, b - self.open_row, self.columns), np.float32)
+            grown[:, :, :self.open.shape[2]] = self.open
+            self.open = grown
+        else:  # the waiting rows are [a, before); those from `after` on will wait next
+            self.next = np.empty((2, self.planes, b - own[1], self.columns), np.float32)
+
+    def add(self, w: int, cover: np.ndarray, whole: np.ndarray) -> None:
+        """Plane w of the strip begun: B(α) and B(ω) over its rows (float32; ``whole`` is
+        consumed)."""
+        a = self.a
+        if self.own is None:
+            self.open[0, w, a - self.open_row:] += cover
+            self.open[1, w, a - self.open_row:] += whole
+            return
+        p0, p1 = self.own
+        self.next[0, w] = cover[p1 - a:]
+        self.next[1, w] = whole[p1 - a:]
+        if p0 > a:  # the rows shared with earlier strips are complete with this one's share
+            self.open[0, w] += cover[:p0 - a]
+            self.open[1, w] += whole[:p0 - a]
+            self.keep[w, a:p0] = _coverage(self.open[0, w])
+            self.whole[w, a:p0] = _coverage(self.open[1, w])
+        self.keep[w, p0:p1] = _coverage(cover[p0 - a:p1 - a].copy())  # cover is used after
+        self.whole[w, p0:p1] = _coverage(whole[p0 - a:p1 - a])
+
+    def end(self) -> None:
+        """The strip's planes are all added: round the rows no later strip reaches."""
+        if self.own is not None:
+            self.open, self.open_row = self.next, self.own[1]
+            return
+        done = self.after - self.open_row
+        for w in range(self.planes):
+            self.keep[w, self.open_row:self.after] = _coverage(self.open[0, w, :done])
+            self.whole[w, self.open_row:self.after] = _coverage(self.open[1, w, :done])
+        self.open, self.open_row = self.open[:, :, done:], self.after
 
 
 def _overlap(box, other):
