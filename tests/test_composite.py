@@ -187,6 +187,22 @@ def test_kernel_spectrum_is_the_rfft2_of_the_kernel_centred_on_the_origin(n, sha
         np.testing.assert_allclose(spec, expected, atol=2e-6 * n * n)
 
 
+def test_a_kernel_wider_than_a_small_slice_and_its_clipped_window_still_blurs_it():
+    """A 4×4 patch in a 30×30 frame blurred by a 41×41 disc: the slice's blur window is cut by
+    the frame on both sides, and its FFT grid must still hold the kernel (it was refused)."""
+    d = np.full((30, 30), 1.0)
+    d[13:17, 13:17] = 0.0
+    kernels = {0.0: disc(20), 1.0: IDENTITY}
+    white = render_slices(np.ones((30, 30, 1), np.float32), d, lambda dd, c: kernels[dd],
+                          shared_kernel=True)
+    np.testing.assert_array_equal(white, 1.0)  # a uniform scene stays uniform
+    rng = np.random.default_rng(2)  # seed: any
+    rgb = rng.random((30, 30, 1)).astype(np.float32)
+    out = render_slices(rgb, d, lambda dd, c: kernels[dd], shared_kernel=True)
+    assert rgb.min() <= out.min() and out.max() <= rgb.max()
+    assert min(vrr.blur.padded_shape((4, 4), 20, out_start=(-13, -13), out_shape=(30, 30))) >= 41
+
+
 def test_image_placed_in_the_grid_reads_its_spill_without_wrapping():
     # The image at grid index `at`: the blur window that starts above and left of the image is
     # read at out_start + at, a view of the grid, and equals the window read with wrap-around.

@@ -91,8 +91,10 @@ def padded_shape(image_shape, radius: int, *, out_start=(0, 0), out_shape=None) 
     length L, the outputs ``t ∈ [t0, t1)`` (image coordinates) are free of wrap-around when
     ``L ≥ max(n, t1 + radius, n + radius − t0, t1 − t0)``: every input they read then lies either
     in the image or in the zero padding, never on a copy of the image. "Same" output (t0 = 0,
-    t1 = n) needs ``n + radius``, the full linear convolution ``n + 2·radius``. Each length is
-    rounded up with ``scipy.fft.next_fast_len(real=True)``.
+    t1 = n) needs ``n + radius``, the full linear convolution ``n + 2·radius``. The grid also
+    holds the kernel itself (``2·radius + 1``): a window cut short on both sides (a small crop
+    with a wide kernel, its blur clipped by the frame) could otherwise ask for less. Each length
+    is rounded up with ``scipy.fft.next_fast_len(real=True)``.
 
     Parameters
     ----------
@@ -109,7 +111,7 @@ def padded_shape(image_shape, radius: int, *, out_start=(0, 0), out_shape=None) 
     shape = []
     for n, t0, m in ((h, int(out_start[0]), oh), (w, int(out_start[1]), ow)):
         t1 = t0 + m
-        length = max(n, t1 + radius, n + radius - t0, m, 1)
+        length = max(n, t1 + radius, n + radius - t0, m, 2 * radius + 1)
         shape.append(scipy.fft.next_fast_len(length, real=True))
     return shape[0], shape[1]
 
