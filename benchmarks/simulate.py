@@ -96,24 +96,30 @@ def straightforward(rgb, dmap, bank, step_d, workers):
     return out, len(k_all)
 
 
-def _time_planes(grids, nc, workers, threads):
-    """Seconds for one forward and one inverse rfft2 of ``nc`` float32 planes on each grid,
-    the grids run one after another (``threads`` = 1, scipy.fft ``workers``) or shared out
-    over ``threads`` threads with one worker each — whichever a renderer would choose."""
+def _timed(items, one, workers, threads):
+    """Seconds for ``one(item, w)`` (which times its own transforms) over the items: run one
+    after another (``threads`` = 1, scipy.fft ``workers`` each) or shared out over ``threads``
+    threads with one worker each — whichever a renderer would choose."""
     from concurrent.futures import ThreadPoolExecutor
 
+    if threads == 1:
+        return sum(one(item, workers) for item in items)
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda item: one(item, 1), items))
+    return time.perf_counter() - t0
+
+
+def _time_planes(grids, nc, workers, threads):
+    """Seconds for one forward and one inverse rfft2 of ``nc`` float32 planes on each grid
+    (:func:`_timed`)."""
     def one(shape, w):
         planes = np.zeros((nc,) + tuple(shape), np.float32)
         t0 = time.perf_counter()
         sfft.irfft2(sfft.rfft2(planes, workers=w), shape, workers=w)
         return time.perf_counter() - t0
 
-    if threads == 1:
-        return sum(one(g, workers) for g in grids)
-    t0 = time.perf_counter()
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(lambda g: one(g, 1), grids))
-    return time.perf_counter() - t0
+    return _timed(grids, one, workers, threads)
 
 
 def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
@@ -170,9 +176,7 @@ def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
 
 def _time_jobs(jobs, workers, threads):
     """Seconds for the strips' transforms alone (``forward`` rfft2 and ``inverse`` irfft2 of
-    float32 planes on each grid), run in turn or shared out over threads like ``_time_planes``."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    float32 planes on each grid; :func:`_timed`)."""
     def one(job, w):
         shape, forward, inverse = job
         plane = np.zeros(shape, np.float32)
@@ -183,12 +187,7 @@ def _time_jobs(jobs, workers, threads):
             sfft.irfft2(spec, shape, workers=w)
         return time.perf_counter() - t0
 
-    if threads == 1:
-        return sum(one(j, workers) for j in jobs)
-    t0 = time.perf_counter()
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(lambda j: one(j, 1), jobs))
-    return time.perf_counter() - t0
+    return _timed(jobs, one, workers, threads)
 
 
 def main(argv=None):
