@@ -10,17 +10,17 @@ Run by hand (not part of the test suite); it needs matplotlib, which is **not** 
 
 What is compared
 ----------------
-Ground truth: :func:`vrr.reference.render_reference` on :class:`vrr.layers.LayeredScene` scenes
-(accumulation over the pupil, geometric optics), the mean of two randomised replicas
-(``seed`` 1 and 2, ``--rays`` pupil points each, one wavelength per ray drawn from each channel's
-spectral weight, i.e. the full spectrum). Half their difference has the same spread as the
-reference's own error: its PSNR, max and edge error are reported as the *reference noise*, and
-differences below it mean nothing.
+Ground truth: :func:`vrr.methods.reference.render_reference` on
+:class:`vrr.render.layers.LayeredScene` scenes (accumulation over the pupil, geometric optics), the
+mean of two randomised replicas (``seed`` 1 and 2, ``--rays`` pupil points each, one wavelength per
+ray drawn from each channel's spectral weight, i.e. the full spectrum). Half their difference has
+the same spread as the reference's own error: its PSNR, max and edge error are reported as the
+*reference noise*, and differences below it mean nothing.
 
-Fast path: exactly what :func:`vrr.simulate.simulate` does — :class:`vrr.simulate._KernelBank`
-kernels (pixel-integrated diffraction PSFs of the eye, LCA on, patient view) and
-:func:`vrr.composite.render_slices` — on the flattened RGB-D scene (``LayeredScene.flatten()``),
-with each setting changed:
+Fast path: exactly what :func:`vrr.methods.slices.simulate` does —
+:class:`vrr.methods.slices.KernelBank` kernels (pixel-integrated diffraction PSFs of the eye, LCA
+on, patient view) and :func:`vrr.render.composite.render_slices` — on the flattened RGB-D scene
+(``LayeredScene.flatten()``), with each setting changed:
 
 - ``step_d``: slice spacing 1/2, 1/4, 1/8 (vrr's default), 1/16, 1/32 D;
 - ``crop_energy``: 0.99, 0.999 (default), 0.9999, 1 (no crop);
@@ -29,13 +29,13 @@ with each setting changed:
   strata of equal weight, each traced at its weighted-mean wavelength with weight 1/3), ``1``
   (each channel monochromatic at its weighted-mean wavelength): ``simulate``'s
   ``wavelengths_per_channel`` (:func:`vrr.color.channel_wavelengths`; the script carries the
-  same rule in :func:`spectral_nodes` for checkouts without it) handed to ``_KernelBank``;
+  same rule in :func:`spectral_nodes` for checkouts without it) handed to ``KernelBank``;
 - PSF precision: ``single`` (complex64 FFTs, the default) or ``double`` (set on the bank's
   ``kw['precision']``; ``simulate`` has no option for it). Compositing is float32 always;
 - methods: the slicing engine's settings above, and each rendering function of
   ``vrr/methods/`` (``vrr.methods.<name>.<name>(scene, optics, ...)``, here potmesil, rokita,
   shinya) at its defaults with 1/8 D bins and 0.999 crops where it takes them, the eye given as
-  :class:`vrr.optics.EyeOptics`.
+  :class:`vrr.optics.camera.EyeOptics`.
 
 The settings 1/8 D and 0.999 with 1, 3 and 31 wavelengths per channel are checked to reproduce
 ``simulate()`` to float32 round-off (the 1 and 3 only where ``simulate`` has
@@ -76,8 +76,8 @@ gap and 0.5 D, which a 0.5 D gap would blend instead of occluding.
 
 Where the reference is no ground truth: it has no diffraction. At 6 mm the Airy disc is
 0.22 mrad (0.77′, under a pixel) and geometric blur dominates beyond |ΔD| ≈ 0.04 D
-(:func:`vrr.reference.diffraction_defocus_d`); the in-focus parts (the bar of *sharp occluder*,
-the wall of *blurred occluder*, a band of *deep*) are where the two differ by the eye's
+(:func:`vrr.methods.reference.diffraction_defocus_d`); the in-focus parts (the bar of *sharp
+occluder*, the wall of *blurred occluder*, a band of *deep*) are where the two differ by the eye's
 diffraction PSF, and the in-focus control measures how much.
 """
 
@@ -111,15 +111,15 @@ import numpy as np
 import scipy
 
 import vrr
-from vrr import layers as L
-from vrr._colour import colour
-from vrr.color import CHANNEL_WAVELENGTHS_NM, encode, srgb_channel_weights
-from vrr.compare import vergence_edge_band
-from vrr.composite import render_slices
-from vrr.eye import Eye
-from vrr.psf import ARCMIN
-from vrr.reference import diffraction_blur_mrad, diffraction_defocus_d, render_reference
-from vrr.simulate import _KernelBank, defocus_map, eye_state, simulate
+from vrr.color import CHANNEL_WAVELENGTHS_NM, colour_science, encode, srgb_channel_weights
+from vrr.methods.compare import vergence_edge_band
+from vrr.methods.reference import diffraction_blur_mrad, diffraction_defocus_d, render_reference
+from vrr.methods.slices import simulate
+from vrr.optics.eye import Eye
+from vrr.optics.focus import defocus_map, eye_state
+from vrr.optics.psf import ARCMIN, KernelBank
+from vrr.render import layers as L
+from vrr.render.composite import render_slices
 
 ROOT = Path(__file__).resolve().parents[1]
 EYE_FILE = "wavefronts/isetbio_eye2.csv"
@@ -220,25 +220,25 @@ def spectral_nodes(per_channel) -> tuple[np.ndarray, np.ndarray]:
 def cold_caches() -> None:
     """Empty the PSF engine's caches (pupil grids, wavefronts, sizes): each kernel bank then
     starts as a fresh ``simulate()`` process would, not helped by the previous bank."""
-    import vrr.psf
-    import vrr.zernike
+    import vrr.optics.psf
+    import vrr.wavefront.zernike
 
-    for module in (vrr.psf, vrr.zernike):
+    for module in (vrr.optics.psf, vrr.wavefront.zernike):
         for obj in vars(module).values():
             if callable(getattr(obj, "cache_clear", None)):
                 obj.cache_clear()
 
 
 class TimedBank:
-    """A :class:`_KernelBank` that records how long each slice's kernels took to compute."""
+    """A :class:`KernelBank` that records how long each slice's kernels took to compute."""
 
     def __init__(self, eye, pitch_arcmin, per_channel, precision):
         wl, weights = spectral_nodes(per_channel)
-        self.bank = _KernelBank(eye, pupil_mm=PUPIL_MM, pixel_arcmin=pitch_arcmin,
+        self.bank = KernelBank(eye, pupil_mm=PUPIL_MM, pixel_arcmin=pitch_arcmin,
                                 weights=weights, wavelengths_nm=wl, lca=True, keep_tilt=False,
                                 sce=False, max_memory_bytes=None, workers=WORKERS)
         # The bank fixes complex64 FFTs (what simulate uses); the study also tries complex128.
-        self.bank.kw["precision"] = precision
+        self.bank.precision = precision
         self.times: dict[float, float] = {}
         self.used: set[float] = set()
         self.spent = 0.0
@@ -246,7 +246,7 @@ class TimedBank:
     def __call__(self, d, channel):
         key = round(float(d), 9)
         self.used.add(key)
-        if key not in self.bank.cache:
+        if key not in self.bank.sizes:
             t0 = time.perf_counter()
             self.bank.kernels(d)
             dt = time.perf_counter() - t0
@@ -343,9 +343,9 @@ def smallest_jump(depth_m) -> float:
 
 
 def _lab(linear_rgb):
-    xyz = colour.RGB_to_XYZ(np.clip(linear_rgb, 0.0, 1.0).astype(np.float64), "sRGB",
+    xyz = colour_science().RGB_to_XYZ(np.clip(linear_rgb, 0.0, 1.0).astype(np.float64), "sRGB",
                             apply_cctf_decoding=False)
-    return colour.XYZ_to_Lab(xyz, colour.RGB_COLOURSPACES["sRGB"].whitepoint)
+    return colour_science().XYZ_to_Lab(xyz, colour_science().RGB_COLOURSPACES["sRGB"].whitepoint)
 
 
 def psnr_of(diff) -> float:
@@ -367,7 +367,7 @@ def metrics(img, ref, band, ref_lab=None) -> dict:
            else 0.0,
            "psnr_out": psnr_of(d[~band]) if (~band).any() else math.nan}
     ref_lab = _lab(ref) if ref_lab is None else ref_lab
-    out["de"] = float(np.mean(colour.difference.delta_E(_lab(img), ref_lab,
+    out["de"] = float(np.mean(colour_science().difference.delta_E(_lab(img), ref_lab,
                                                         method="CIE 2000")))
     return out
 
@@ -401,7 +401,7 @@ def machine() -> dict:
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {"cpu": cpu, "cores": f"{usable} usable ({os.cpu_count()} logical)",
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "colour-science": colour.__version__,
+            "scipy": scipy.__version__, "colour-science": colour_science().__version__,
             "matplotlib": matplotlib.__version__, "vrr": vrr.__version__,
             "os": f"{platform.system()} {platform.release()}", "vrr commit": commit,
             "load average at start (1, 5, 15 min)":
@@ -436,7 +436,7 @@ def run_method(fn, study, eye, flat, ref, band, ref_lab) -> dict:
     """One method at its defaults, with 1/8 D bins and 0.999 crops where it takes them."""
     import inspect
 
-    from vrr.optics import EyeOptics
+    from vrr.optics.eye_optics import EyeOptics
 
     optics = EyeOptics(eye, pupil_mm=PUPIL_MM, workers=WORKERS, **study.focus)
     cold_caches()
@@ -687,7 +687,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
         f"`python benchmarks/accuracy.py{' ' + ' '.join(args.argv) if args.argv else ''}`) -->",
         "",
         "What each shortcut of the fast path (`vrr simulate`, the slicing engine) costs: its "
-        "time, and its error against the ground-truth reference renderer (`vrr.reference`, "
+        "time, and its error against the ground-truth reference renderer (`vrr.methods.reference`, "
         "accumulation over the pupil) on layered scenes. How the study is made is in the "
         "docstring of `benchmarks/accuracy.py`; in short:",
         "",
@@ -828,7 +828,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     lines += ["", "## Methods", ""]
     if methods:
         lines += ["Each method of `vrr/methods/` at its defaults (1/8 D bins and 0.999 crops "
-                  "where it takes them, the eye's kernels through `vrr.optics.EyeOptics`), "
+                  "where it takes them, the eye's kernels through `vrr.optics.camera.EyeOptics`), "
                   "beside the slicing engine at its default. Per scene: PSNR (dB) / edge RMSE / "
                   "ΔE₀₀ / time (kernels included).", "",
                   "| method | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
@@ -853,7 +853,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     # Occlusion gap.
     lines += ["", "## The occlusion gap (accuracy only)", "",
               "Not a time trade, but the one other accuracy setting of the slicing engine "
-              "(`occlusion_gap_d`, :mod:`vrr.composite`): slices closer in depth than the gap "
+              "(`occlusion_gap_d`, vrr.render.composite): slices closer in depth than the gap "
               "blend as one surface, farther ones occlude. At the default setting, per scene "
               "(the study scenes, then the gap scenes: an occluding edge "
               f"{SHALLOW_JUMP_D:g} D deep) PSNR (dB) / edge RMSE / ΔE₀₀:", "",
@@ -886,14 +886,14 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
 
 
 def presets_section(agg, front, results=None, studies=()) -> list[str]:
-    """This run's numbers for the presets of :mod:`vrr.quality`, beside the constants stored."""
+    """This run's numbers for the presets of vrr.methods.quality beside the constants stored."""
     try:
-        from vrr import quality
+        from vrr.methods import quality
     except ImportError:
         return []
     base = agg[Setting(*BASELINE)]
     lines = ["", "## Quality presets", "",
-             "`vrr.quality` (`--quality draft|standard|high`) names three points of the front; "
+             "vrr's presets (`--quality draft|standard|high`) names three points of the front; "
              "its constants (in brackets) were measured by " + quality.MEASURED_BY + ". This "
              "run:", "",
              "| preset | setting | on the front | time (× default) | mean PSNR | worst PSNR "

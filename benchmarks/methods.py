@@ -8,14 +8,14 @@ Usage::
                                                   # benchmarks/README.md
     python benchmarks/methods.py --quick          # smoke run: 128², one repeat, coarse reference
 
-The scene (vrr.layers): a dark bar at 0.5 m, in focus, 32 px wide; in front of the lower half a
-tilted plane (coffee texture) receding from 0.7 m to 1.5 m; behind, the astronaut at 2 m.
-20° field of view. The thin lens: 8 mm aperture focused at 0.5 m, uniform-disc IDF — circles of
+The scene (vrr.render.layers): a dark bar at 0.5 m, in focus, 32 px wide; in front of the lower half
+a tilted plane (coffee texture) receding from 0.7 m to 1.5 m; behind, the astronaut at 2 m. 20°
+field of view. The thin lens: 8 mm aperture focused at 0.5 m, uniform-disc IDF — circles of
 confusion of 6.6–15.5 px on the tilted plane and 17.4 px on the background.
 
 Each method gets the flattened RGB-D image (what a pinhole camera sees); the reference renderer
-(`vrr.reference.thin_lens`, accumulation over 1024 lens points) gets the layers, so it sees what
-the bar hides. Errors: RMS over the frame and over the *edge band* (pixels within the largest
+(`vrr.methods.reference.thin_lens`, accumulation over 1024 lens points) gets the layers, so it sees
+what the bar hides. Errors: RMS over the frame and over the *edge band* (pixels within the largest
 circle's radius of a depth edge, a jump of more than 0.25 D between neighbours), in linear light
 (the scene's range is 0–1). Times: the fastest of ``--repeats`` runs, each with fresh optics (its
 kernels built inside the timing), wall clock on a shared machine.
@@ -38,11 +38,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vrr import layers as L  # noqa: E402
-from vrr.compare import vergence_edge_band  # noqa: E402
-from vrr.eye import Eye  # noqa: E402
 from vrr.methods import METHODS  # noqa: E402
-from vrr.optics import EyeOptics, ThinLens  # noqa: E402
+from vrr.methods.compare import vergence_edge_band  # noqa: E402
+from vrr.optics.camera import ThinLens  # noqa: E402
+from vrr.optics.eye import Eye  # noqa: E402
+from vrr.optics.eye_optics import EyeOptics  # noqa: E402
+from vrr.render import layers as L  # noqa: E402
 
 #: What the survey reports for each method (Barsky et al. 2003, §§2–4).
 HISTORICAL = {

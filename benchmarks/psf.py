@@ -61,12 +61,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import vrr  # noqa: E402
-import vrr.chromatic  # noqa: E402
-import vrr.eye  # noqa: E402
-import vrr.psf  # noqa: E402
-import vrr.zernike  # noqa: E402
-from vrr.eye import Eye, defocus_coefficient_um  # noqa: E402
-from vrr.psf import ARCMIN, psf_bank, psf_from_coefficients  # noqa: E402
+import vrr.optics.chromatic  # noqa: E402
+import vrr.optics.eye  # noqa: E402
+import vrr.optics.psf  # noqa: E402
+import vrr.wavefront.zernike  # noqa: E402
+from vrr.optics.eye import Eye  # noqa: E402
+from vrr.optics.focus import defocus_coefficient_um  # noqa: E402
+from vrr.optics.psf import ARCMIN, psf_bank, psf_from_coefficients  # noqa: E402
 
 # ---- the problem --------------------------------------------------------------------------------
 EYE_FILE = ROOT / "wavefronts" / "isetbio_eye1.csv"
@@ -104,7 +105,7 @@ def min_pupil_samples(wavelength_nm):
 # ---- helpers ------------------------------------------------------------------------------------
 def clear_vrr_caches():
     """Empty vrr's lru caches (pupil grids, wavefronts, slopes), so a timing starts cold."""
-    for mod in (vrr.psf, vrr.zernike, vrr.eye):
+    for mod in (vrr.optics.psf, vrr.wavefront.zernike, vrr.optics.eye):
         for name in dir(mod):
             obj = getattr(mod, name)
             if callable(getattr(obj, "cache_clear", None)) and \
@@ -349,11 +350,11 @@ def run(args):
 
     warnings.simplefilter("ignore", DeprecationWarning)
     trunc = []
-    warnings.simplefilter("always", vrr.psf.TruncationWarning)
+    warnings.simplefilter("always", vrr.optics.psf.TruncationWarning)
     old_show = warnings.showwarning
 
     def show(message, category, *a, **k):
-        if issubclass(category, vrr.psf.TruncationWarning):
+        if issubclass(category, vrr.optics.psf.TruncationWarning):
             trunc.append(str(message))
         else:
             old_show(message, category, *a, **k)
@@ -704,7 +705,7 @@ def run(args):
     rows = []
     for d, w in subset:
         i, k = np.searchsorted(defocus, d), WAVELENGTHS_NM.index(w)
-        tot = d + vrr.chromatic.lca_defocus_d(w, eye.wavelength_nm)
+        tot = d + vrr.optics.chromatic.lca_defocus_d(w, eye.wavelength_nm)
         row = [f"{d:+g} D, {w:g} nm (total {tot:+.2f} D)"]
         for lib in ["vrr", "vrr385"] + libs:
             e = diff(bank[(lib, False)][i, k], ref[(d, w, False)])

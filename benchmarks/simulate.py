@@ -36,12 +36,13 @@ import scipy.fft as sfft
 from skimage import data, transform
 
 from vrr.color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
-from vrr.composite import render_slices
-from vrr.eye import Eye
-from vrr.psf import ARCMIN, TruncationWarning
-from vrr.scene import scene_from_arrays
-from vrr.simulate import _KernelBank, defocus_map, eye_state, render_tiled
-from vrr.slicing import plan_slices
+from vrr.optics.eye import Eye
+from vrr.optics.focus import defocus_map, eye_state
+from vrr.optics.psf import ARCMIN, KernelBank, TruncationWarning
+from vrr.render.composite import render_slices
+from vrr.render.scene import scene_from_arrays
+from vrr.render.slicing import plan_slices
+from vrr.render.tiles import render_tiled
 
 
 def make_ramp_scene(n):
@@ -128,7 +129,7 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
     Timed both ways (all slices in turn with ``workers`` threads per FFT, and slices shared out
     over the cores with one thread each); the faster is the floor. Returns (seconds, grids)."""
-    from vrr.blur import crop_kernel
+    from vrr.render.blur import crop_kernel
 
     plan = plan_slices(dmap, step_d=step_d)
     nc = rgb.shape[2]
@@ -147,9 +148,10 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
 def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
     """Plane transforms (forward, inverse, kernel spectra) vrr's compositing does and their
-    volume in grid pixels, from its own layer plan (vrr.composite internals); with the list of
+    volume in grid pixels, from its own layer plan (vrr.render.composite internals); with the list
+    of
     (grid, forward, inverse) per strip, to time them alone."""
-    from vrr.composite import _blurred_channels, _plan_layers, _size_fft
+    from vrr.render.composite import _blurred_channels, _plan_layers, _size_fft
 
     plan = plan_slices(dmap, step_d=step_d)
     h, w, nc = rgb.shape
@@ -198,7 +200,7 @@ def main(argv=None):
     p.add_argument("--scene", choices=("objects", "ramp"), default="objects",
                    help="objects: floor, wall and boxes; ramp: one plane receding 0.4–4 m")
     p.add_argument("--tile-px", type=int, default=None,
-                   help="render vrr in tiles of this side (vrr.simulate.render_tiled), as "
+                   help="render vrr in tiles of this side (vrr.methods.slices.render_tiled), as "
                         "`vrr simulate --tile-px` does; for the 24-megapixel run")
     p.add_argument("--skip-straightforward", action="store_true",
                    help="time vrr only (the full-frame method needs C·(slices) frame-sized "
@@ -220,7 +222,7 @@ def main(argv=None):
     a, bf, _ = eye_state(eye, pupil_mm=pupil, focus_m=1.0)
     t_focus = time.perf_counter() - t0
     dmap = defocus_map(scene.depth_m, a)
-    bank = _KernelBank(eye, pupil_mm=pupil, pixel_arcmin=pitch / ARCMIN,
+    bank = KernelBank(eye, pupil_mm=pupil, pixel_arcmin=pitch / ARCMIN,
                        weights=srgb_channel_weights(CHANNEL_WAVELENGTHS_NM),
                        wavelengths_nm=CHANNEL_WAVELENGTHS_NM, lca=True, keep_tilt=False,
                        sce=False, max_memory_bytes=None, workers=-1)

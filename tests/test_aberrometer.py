@@ -6,17 +6,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vrr.aberrometer import (
+from vrr.errors import VrrInputError
+from vrr.wavefront.coefficients import (
     CoefficientRecord,
     read_coefficients,
     write_eye,
     write_eye_csv,
     write_eye_json,
 )
-from vrr.errors import VrrInputError
 
 BUNDLED = Path(__file__).resolve().parent.parent / "wavefronts"
-RHO_TABLE = Path(__file__).resolve().parent.parent / "vrr" / "data" / "berendschot2001_sce_rho.tsv"
+RHO_TABLE = (Path(__file__).resolve().parent.parent / "vrr" / "optics" / "data"
+             / "berendschot2001_sce_rho.tsv")
 
 
 def _file(tmp_path, name, content):

@@ -8,12 +8,13 @@ import sys
 import numpy as np
 import pytest
 
-from vrr.cli import main
-from vrr.eye import Eye
+from vrr.cli.main import main
+from vrr.optics.eye import Eye
+from vrr.optics.psf import psf as eye_psf
 
 EYE = "wavefronts/isetbio_eye2.csv"
 
-pytestmark = pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")
 
 
 def run(capsys, *argv):
@@ -34,7 +35,7 @@ def test_psf_writes_a_normalised_float64_array(tmp_path, capsys):
     psf = np.load(out)
     assert psf.shape == (41, 41) and psf.dtype == np.float64
     assert psf.sum() == pytest.approx(1.0)
-    ref = Eye.from_file(EYE).psf(pupil_mm=3.0, wavelength_nm=550.0, pixel_arcmin=0.5, size=41)
+    ref = eye_psf(Eye.from_file(EYE), pupil_mm=3.0, wavelength_nm=550.0, pixel_arcmin=0.5, size=41)
     np.testing.assert_allclose(psf, ref, atol=1e-15)
 
 

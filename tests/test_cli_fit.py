@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vrr.aberrometer import read_coefficients
-from vrr.cli import main
-from vrr.fit import fit
-from vrr.measurements import read_measurement
-from vrr.zernike import n_modes, wavefront
+from vrr.cli.main import main
+from vrr.wavefront.coefficients import read_coefficients
+from vrr.wavefront.fit import fit
+from vrr.wavefront.measurements import read_measurement
+from vrr.wavefront.zernike import n_modes, wavefront
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPORTS = ROOT / "wavefronts" / "exports"

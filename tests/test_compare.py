@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vrr.cli import main
-from vrr.compare import compare, edge_band, errors, vergence_edge_band
+from vrr.cli.main import main
 from vrr.errors import VrrInputError
-from vrr.layers import bar, layered_scene, plane
-from vrr.optics import ThinLens
+from vrr.methods.compare import compare, edge_band, errors, vergence_edge_band
+from vrr.optics.camera import ThinLens
+from vrr.render.layers import bar, layered_scene, plane
 
 
 def test_edge_band_marks_depth_edges_only():

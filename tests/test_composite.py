@@ -5,18 +5,18 @@ import pytest
 import scipy.fft
 import scipy.signal
 
-import vrr.blur
-import vrr.composite
-from vrr.blur import (
+import vrr.render.blur as vblur
+import vrr.render.composite as vcomposite
+from vrr.errors import VrrInputError
+from vrr.render.blur import (
     SpectrumCache,
     crop_kernel,
     fft_convolve,
     padded_shape,
     window,
 )
-from vrr.composite import render_slices
-from vrr.errors import VrrInputError
-from vrr.slicing import plan_slices
+from vrr.render.composite import render_slices
+from vrr.render.slicing import plan_slices
 
 # --- kernels and references made here, sum 1 ------------------------------------------------------
 
@@ -77,17 +77,18 @@ def planes(shape) -> int:
 def fft_calls(monkeypatch):
     """Counts forward real FFTs of image data (kernel spectra excluded)."""
     calls = []
-    original = vrr.blur.image_spectrum
+    original = vblur.image_spectrum
 
     def counting(image, shape, **kw):
         calls.append((np.shape(image), tuple(shape)))
         return original(image, shape, **kw)
 
-    monkeypatch.setattr(vrr.blur, "image_spectrum", counting)
+    monkeypatch.setattr(vblur, "image_spectrum", counting)
     return calls
 
 
-# --- vrr.blur -------------------------------------------------------------------------------------
+# --- vrr.render.blur
+# -------------------------------------------------------------------------------------
 
 
 def test_fft_convolve_with_edge_border_matches_edge_padded_convolution():
@@ -180,7 +181,7 @@ def test_window_is_zero_outside():
 def test_kernel_spectrum_is_the_rfft2_of_the_kernel_centred_on_the_origin(n, shape):
     rng = np.random.default_rng(n)
     kernels = rng.random((2, n, n)).astype(np.float32)
-    for k, spec in zip(kernels, vrr.blur.kernel_spectrum(kernels, shape), strict=True):
+    for k, spec in zip(kernels, vblur.kernel_spectrum(kernels, shape), strict=True):
         grid = np.zeros(shape)
         grid[:n, :n] = k
         expected = np.fft.rfft2(np.roll(grid, (-(n // 2), -(n // 2)), axis=(0, 1)))
@@ -200,7 +201,7 @@ def test_a_kernel_wider_than_a_small_slice_and_its_clipped_window_still_blurs_it
     rgb = rng.random((30, 30, 1)).astype(np.float32)
     out = render_slices(rgb, d, lambda dd, c: kernels[dd], shared_kernel=True)
     assert rgb.min() <= out.min() and out.max() <= rgb.max()
-    assert min(vrr.blur.padded_shape((4, 4), 20, out_start=(-13, -13), out_shape=(30, 30))) >= 41
+    assert min(vblur.padded_shape((4, 4), 20, out_start=(-13, -13), out_shape=(30, 30))) >= 41
 
 
 def test_image_placed_in_the_grid_reads_its_spill_without_wrapping():
@@ -210,16 +211,16 @@ def test_image_placed_in_the_grid_reads_its_spill_without_wrapping():
     image = rng.random((2, 20, 30)).astype(np.float32)
     kernel = rng.random((7, 7)).astype(np.float32)
     start, out_shape = (-3, -3), (26, 36)
-    shape = vrr.blur.padded_shape(image.shape, 3, out_start=start, out_shape=out_shape)
-    kspec = vrr.blur.kernel_spectrum(kernel, shape)
-    wrapped = vrr.blur.spectrum_to_image(vrr.blur.image_spectrum(image, shape) * kspec, shape,
+    shape = vblur.padded_shape(image.shape, 3, out_start=start, out_shape=out_shape)
+    kspec = vblur.kernel_spectrum(kernel, shape)
+    wrapped = vblur.spectrum_to_image(vblur.image_spectrum(image, shape) * kspec, shape,
                                          out_start=start, out_shape=out_shape)
-    placed = vrr.blur.spectrum_to_image(vrr.blur.image_spectrum(image, shape, at=(3, 3)) * kspec,
+    placed = vblur.spectrum_to_image(vblur.image_spectrum(image, shape, at=(3, 3)) * kspec,
                                         shape, out_start=(0, 0), out_shape=out_shape)
     assert placed.base is not None  # a view of the transform's grid, not a copy
     np.testing.assert_allclose(placed, wrapped, atol=1e-5, rtol=0)
     with pytest.raises(VrrInputError, match="outside the FFT grid"):
-        vrr.blur.image_spectrum(image, shape, at=(shape[0] - 10, 0))
+        vblur.image_spectrum(image, shape, at=(shape[0] - 10, 0))
 
 
 def test_spectrum_cache_is_keyed_by_content_and_grid():
@@ -382,8 +383,8 @@ def test_occluder_coverage_is_kept_to_its_16_bit_step():
                         shared_kernel=True, crop_energy=1.0)
     expected = 1 - edge_blur(mask, disc(6))
     assert np.abs(out[..., 0] - expected).max() < 0.5 / 65535 + 2e-6  # half a step
-    assert vrr.composite.COVERAGE_STEPS == 65535
-    np.testing.assert_array_equal(vrr.composite._coverage(np.float32([0, 1, 1.2, -1e-7])),
+    assert vcomposite.COVERAGE_STEPS == 65535
+    np.testing.assert_array_equal(vcomposite._coverage(np.float32([0, 1, 1.2, -1e-7])),
                                   [0, 65535, 65535, 0])
 
 
@@ -457,7 +458,7 @@ def test_cropped_boxes_give_the_frame_sized_result(monkeypatch):
         return disc(int(min(12, abs(d) * 5)))
 
     boxed = [render_slices(rgb, d, kernel) for rgb, d in cases]
-    monkeypatch.setattr(vrr.composite, "_grow", lambda box, margin, frame: (0, frame[0], 0,
+    monkeypatch.setattr(vcomposite, "_grow", lambda box, margin, frame: (0, frame[0], 0,
                                                                              frame[1]))
     for (rgb, d), out in zip(cases, boxed, strict=True):
         np.testing.assert_allclose(out, render_slices(rgb, d, kernel), atol=1e-5)

@@ -6,12 +6,8 @@ import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
-from vrr.eye import (
-    Eye,
-    accommodation_amplitude_d,
-    best_focus,
-    defocus_coefficient_um,
-)
+from vrr.optics.eye import Eye
+from vrr.optics.focus import accommodation_amplitude_d, best_focus, defocus_coefficient_um
 
 
 def _astigmat(cyl_d, axis_deg, pupil_mm=6.0, sphere_eq_d=0.0):

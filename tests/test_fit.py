@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vrr.aberrometer import read_coefficients, write_eye
 from vrr.errors import VrrInputError
-from vrr.fit import (
+from vrr.wavefront.coefficients import read_coefficients, write_eye
+from vrr.wavefront.fit import (
     COND_MAX,
     FitWarning,
     design_matrix,
@@ -17,8 +17,8 @@ from vrr.fit import (
     support_centre,
     supported_order,
 )
-from vrr.measurements import Measurement, map_to_measurement, read_measurement
-from vrr.zernike import n_modes, wavefront
+from vrr.wavefront.measurements import Measurement, map_to_measurement, read_measurement
+from vrr.wavefront.zernike import n_modes, wavefront
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPORTS = ROOT / "wavefronts" / "exports"
@@ -391,7 +391,7 @@ def test_result_becomes_a_record_and_an_eye(tmp_path):
 
 
 def test_listing_truncation_is_the_least_squares_fit():
-    from vrr.aberrometer import CoefficientRecord
+    from vrr.wavefront.coefficients import CoefficientRecord
 
     c = _coefficients(order=8)
     rec = CoefficientRecord(c, PUPIL, 550.0, None, source="z.txt")

@@ -11,12 +11,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from vrr.aberrometer import read_coefficients
 from vrr.errors import SamplingError, VrrInputError
-from vrr.eye import Eye
-from vrr.psf import ARCMIN, TruncationWarning, psf_from_coefficients, required_size
-from vrr.scene import scene_from_arrays
-from vrr.simulate import simulate
+from vrr.methods.slices import simulate
+from vrr.optics.eye import Eye
+from vrr.optics.psf import ARCMIN, TruncationWarning, psf_from_coefficients, required_size
+from vrr.optics.psf import psf as eye_psf
+from vrr.render.scene import scene_from_arrays
+from vrr.wavefront.coefficients import read_coefficients
 
 PERFECT = np.zeros(1)
 
@@ -53,7 +54,7 @@ def test_20_diopters_psf_refuses_a_small_memory_budget_clearly():
                               size=151, defocus_d=20.0, max_memory_bytes=64 * 2**20)
 
 
-@pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")  # a core crop, on purpose
+@pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")  # a core crop, on purpose
 def test_one_mm_pupil_is_diffraction_limited():
     # Airy first zero 1.22 λ/D = 2.3′ at 1 mm, 550 nm; defocus of 0.5 D hardly matters there
     psf = psf_from_coefficients(PERFECT, pupil_mm=1.0, wavelength_nm=550.0, pixel_arcmin=0.2,
@@ -67,13 +68,13 @@ def test_one_mm_pupil_is_diffraction_limited():
 
 
 @pytest.mark.parametrize("pupil", [0.5, 1.0, 2.0])
-@pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+@pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")
 def test_pupils_rescaled_down_to_half_a_millimetre(pupil):
     eye = Eye.from_file("wavefronts/isetbio_eye1.csv")
     small = eye.at_pupil(pupil)
     assert np.all(np.isfinite(small.coefficients_um))
     assert small.hoa_rms_um() < eye.hoa_rms_um()  # aberrations shrink with the pupil
-    psf = eye.psf(pupil_mm=pupil, wavelength_nm=550.0, pixel_arcmin=1.0, size=41)
+    psf = eye_psf(eye, pupil_mm=pupil, wavelength_nm=550.0, pixel_arcmin=1.0, size=41)
     assert np.all(np.isfinite(psf)) and psf.sum() == pytest.approx(1.0)
     assert eye.strehl(pupil) > 0.5  # a tiny pupil is nearly perfect
 
@@ -83,7 +84,7 @@ def test_wavelengths_380_to_780_nm(wavelength):
     eye = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
-        psf = eye.psf(pupil_mm=3.0, wavelength_nm=wavelength, pixel_arcmin=1.0, size=61)
+        psf = eye_psf(eye, pupil_mm=3.0, wavelength_nm=wavelength, pixel_arcmin=1.0, size=61)
     assert np.all(np.isfinite(psf)) and psf.min() >= 0
     assert psf.sum() == pytest.approx(1.0)
 
@@ -95,10 +96,10 @@ def test_order_10_and_keratoconus_obey_sampling_or_say_which_limit():
         n = required_size(c, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TruncationWarning)
-            psf = eye.psf(pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n)
+            psf = eye_psf(eye, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n)
         assert np.all(np.isfinite(psf)) and psf.sum() == pytest.approx(1.0)
         with pytest.raises(SamplingError, match=rf"use size ≥ {n}\b"):
-            eye.psf(pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n - 8)
+            eye_psf(eye, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n - 8)
 
 
 def test_single_and_double_precision_agree():
@@ -106,8 +107,8 @@ def test_single_and_double_precision_agree():
     kw = dict(pupil_mm=5.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=91, defocus_d=0.5)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
-        double = eye.psf(**kw)
-        single = eye.psf(precision="single", **kw)
+        double = eye_psf(eye, **kw)
+        single = eye_psf(eye, precision="single", **kw)
     assert double.dtype == single.dtype == np.float64
     np.testing.assert_allclose(single, double, atol=1e-6 * double.max())
 

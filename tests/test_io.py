@@ -5,8 +5,8 @@ import OpenImageIO as oiio
 import pytest
 
 from vrr import color
-from vrr import io as vio
 from vrr.errors import VrrInputError
+from vrr.render import io as vio
 
 
 def _rng():

@@ -1,8 +1,8 @@
-"""The fast PSF bank (vrr.psf.PsfBank, vrr.simulate._KernelBank) against straightforward PSFs.
+"""The fast PSF banks (vrr.optics.psf.PsfBank and KernelBank) against straightforward PSFs.
 
 The bank keeps each wavelength's pupil function between slices, applies a defocus as a separable
 factor and integrates pixels with box-kernel matrix products; none of that may change a kernel
-beyond round-off. References: :func:`vrr.psf.psf_from_coefficients` per PSF, and below a
+beyond round-off. References: :func:`vrr.optics.psf.psf_from_coefficients` per PSF, and below a
 from-scratch implementation of the recipe as first written (pupil samples listed one by one,
 the phase exponentiated in full, a plain P × P FFT, OTF × sinc, folding), sharing only the
 sampling plan (period L, pupil spacing, fine-grid factor) with vrr.
@@ -13,15 +13,14 @@ import math
 import numpy as np
 import pytest
 
-import vrr.psf as vpsf
+import vrr.optics.psf as vpsf
 from vrr.color import srgb_channel_weights
 from vrr.errors import VrrInputError
-from vrr.eye import Eye
-from vrr.psf import ARCMIN, PsfBank, psf_from_coefficients
-from vrr.simulate import _KernelBank
-from vrr.zernike import wavefront
+from vrr.optics.eye import Eye
+from vrr.optics.psf import ARCMIN, KernelBank, PsfBank, psf_from_coefficients
+from vrr.wavefront.zernike import wavefront
 
-pytestmark = pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")
 
 #: The simulation benchmark's eye, pupil and pixel (1000 px over 40°: 2.50′).
 EYE_FILE = "wavefronts/indiana_60_OD_r00.csv"
@@ -115,7 +114,7 @@ def test_bank_equals_per_psf_results(eye, precision, tol):
 
 def test_kernel_bank_equals_weighted_per_psf_kernels(eye):
     weights = srgb_channel_weights(np.asarray(WAVELENGTHS_NM))
-    bank = _KernelBank(eye, pupil_mm=PUPIL_MM, pixel_arcmin=PITCH_ARCMIN, weights=weights,
+    bank = KernelBank(eye, pupil_mm=PUPIL_MM, pixel_arcmin=PITCH_ARCMIN, weights=weights,
                        wavelengths_nm=np.asarray(WAVELENGTHS_NM), lca=True, keep_tilt=False,
                        sce=False, max_memory_bytes=None, workers=-1)
     for d in DEFOCI_D:
@@ -147,12 +146,12 @@ def test_kernel_bank_caches_slices_and_switches_precision(eye):
     args = dict(pupil_mm=PUPIL_MM, pixel_arcmin=PITCH_ARCMIN, weights=weights,
                 wavelengths_nm=np.asarray(WAVELENGTHS_NM), lca=True, keep_tilt=False, sce=False,
                 max_memory_bytes=None, workers=-1)
-    a = _KernelBank(eye, **args)
+    a = KernelBank(eye, **args)
     for d in DEFOCI_D:
         a.kernels(d)
-    assert sorted(a.cache) == sorted(round(d, 9) for d in DEFOCI_D)
-    b = _KernelBank(eye, **args)
-    b.kw["precision"] = "double"  # what benchmarks/accuracy.py does to study complex128
+    assert sorted(a.sizes) == sorted(round(d, 9) for d in DEFOCI_D)
+    b = KernelBank(eye, **args)
+    b.precision = "double"  # what benchmarks/accuracy.py does to study complex128
     for d in DEFOCI_D:
         assert _peak_error(a.kernels(d), b.kernels(d)) < SINGLE_TOL
 
@@ -196,8 +195,8 @@ def test_box_matrix_integrates_a_band_limited_intensity_exactly():
 
 
 def test_wavefront_gradient_matches_the_mode_by_mode_derivatives(eye):
-    # the bank sizes every PSF from these slopes (vrr.psf._gradient_extent)
-    from vrr.zernike import wavefront, wavefront_gradient
+    # the bank sizes every PSF from these slopes (vrr.optics.psf._gradient_extent)
+    from vrr.wavefront.zernike import wavefront, wavefront_gradient
 
     rng = np.random.default_rng(3)  # seed 3: any points in the unit square
     x, y = rng.uniform(-1, 1, (2, 4, 5, 6))  # n-dimensional input keeps its shape

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
-from vrr.measurements import (
+from vrr.wavefront.measurements import (
     Measurement,
     detect_kind,
     map_to_measurement,

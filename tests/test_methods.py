@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 from scipy.signal import fftconvolve
 
-from vrr import layers as L
 from vrr.errors import VrrInputError
-from vrr.eye import Eye
 from vrr.methods import METHODS, method_options, potmesil, render, rokita, shinya, slices
+from vrr.methods.reference import render_reference, thin_lens
 from vrr.methods.rokita import disc_distance, passes_for, rokita_kernel
-from vrr.optics import IDFS, EyeOptics, ThinLens, disc_kernel, gaussian_kernel
-from vrr.reference import render_reference, thin_lens
-from vrr.simulate import simulate
+from vrr.methods.slices import simulate
+from vrr.optics.camera import IDFS, ThinLens, disc_kernel, gaussian_kernel
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.render import layers as L
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 

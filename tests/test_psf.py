@@ -6,14 +6,17 @@ import warnings
 import numpy as np
 import pytest
 
-from vrr.chromatic import lca_defocus_d, thibos_lca
+from vrr.color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
 from vrr.errors import SamplingError, VrrInputError
-from vrr.eye import Eye, defocus_coefficient_um, strehl_ratio
-from vrr.psf import (
+from vrr.optics.chromatic import lca_defocus_d, thibos_lca
+from vrr.optics.eye import Eye
+from vrr.optics.focus import defocus_coefficient_um, strehl_ratio
+from vrr.optics.psf import (
     ARCMIN,
+    KernelBank,
+    PsfBank,
     TruncationWarning,
-    channel_psfs,
-    psf_bank,
+    psf,
     psf_from_coefficients,
     required_size,
 )
@@ -21,7 +24,7 @@ from vrr.psf import (
 PERFECT = np.zeros(1)
 
 # Most tests use small windows on purpose; the truncation report has its own test.
-pytestmark = pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")
 
 
 def _first_zero_arcmin(profile, pitch):
@@ -146,21 +149,21 @@ def test_tilt_directions_isetbio_and_patient_views():
     x_tilt = Eye(np.array([0, 0, 1.0]), 6.0, 550.0)
     y_tilt = Eye(np.array([0, 1.0, 0]), 6.0, 550.0)
     for view, row_sign in (("isetbio", +1), ("patient", -1)):
-        dr, dc = _centroid(x_tilt.psf(view=view, **kw))
+        dr, dc = _centroid(psf(x_tilt, view=view, **kw))
         assert dc == pytest.approx(-shift / 0.25, rel=0.02)  # towards column 0 in both views
         assert abs(dr) < 1e-6
-        dr, dc = _centroid(y_tilt.psf(view=view, **kw))
+        dr, dc = _centroid(psf(y_tilt, view=view, **kw))
         assert dr == pytest.approx(row_sign * shift / 0.25, rel=0.02)
         assert abs(dc) < 1e-6
     # tilt is dropped by default
-    dr, dc = _centroid(x_tilt.psf(pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=0.25, size=81))
+    dr, dc = _centroid(psf(x_tilt, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=0.25, size=81))
     assert abs(dr) < 1e-6 and abs(dc) < 1e-6
 
 
 def test_patient_view_is_rows_reversed():
     eye = Eye.from_file("wavefronts/isetbio_eye3.csv")
     kw = dict(pupil_mm=4.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=41)
-    np.testing.assert_array_equal(eye.psf(view="patient", **kw), eye.psf(**kw)[::-1])
+    np.testing.assert_array_equal(psf(eye, view="patient", **kw), psf(eye, **kw)[::-1])
 
 
 def test_lca_values_and_sign():
@@ -175,10 +178,10 @@ def test_lca_values_and_sign():
 def test_lca_enters_as_myopic_defocus():
     eye = Eye.aberration_free()
     kw = dict(pupil_mm=3.0, pixel_arcmin=0.5, size=41)
-    blue = eye.psf(wavelength_nm=450.0, **kw)
-    same = eye.psf(wavelength_nm=450.0, lca=False, defocus_d=lca_defocus_d(450.0, 555.0), **kw)
+    blue = psf(eye, wavelength_nm=450.0, **kw)
+    same = psf(eye, wavelength_nm=450.0, lca=False, defocus_d=lca_defocus_d(450.0, 555.0), **kw)
     np.testing.assert_allclose(blue, same, atol=1e-12)
-    assert eye.psf(wavelength_nm=555.0, **kw)[20, 20] > blue[20, 20]
+    assert psf(eye, wavelength_nm=555.0, **kw)[20, 20] > blue[20, 20]
 
 
 def test_defocus_coefficient():
@@ -227,25 +230,33 @@ def test_bank_matches_single_psfs_and_batches():
     eye = Eye.from_file("wavefronts/isetbio_eye4.csv")
     d = np.array([-0.5, 0.0, 0.75])
     wl = np.array([450.0, 600.0])
-    bank = psf_bank(eye, pupil_mm=4.0, defocus_d=d, wavelengths_nm=wl, pixel_arcmin=1.0, size=45)
+    bank = PsfBank(eye, pupil_mm=4.0, wavelengths_nm=wl, pixel_arcmin=1.0).psfs(d, 45)
     assert bank.shape == (3, 2, 45, 45)
-    one = eye.psf(pupil_mm=4.0, wavelength_nm=600.0, pixel_arcmin=1.0, size=45, defocus_d=0.75)
+    one = psf(eye, pupil_mm=4.0, wavelength_nm=600.0, pixel_arcmin=1.0, size=45, defocus_d=0.75)
     np.testing.assert_allclose(bank[2, 1], one, atol=1e-14)
-    batched = eye.psf(pupil_mm=4.0, wavelength_nm=450.0, pixel_arcmin=1.0, size=45, defocus_d=d)
+    batched = psf(eye, pupil_mm=4.0, wavelength_nm=450.0, pixel_arcmin=1.0, size=45, defocus_d=d)
     np.testing.assert_allclose(bank[:, 0], batched, atol=1e-14)
 
 
-def test_channel_psfs_keep_unit_energy_and_blue_is_widest():
+def test_channel_kernels_are_their_spectra_weighted_and_blue_is_widest():
     eye = Eye.aberration_free()
-    ch = channel_psfs(eye, pupil_mm=4.0, defocus_d=[0.0], pixel_arcmin=1.0)
-    assert ch.shape[:2] == (1, 3)
-    np.testing.assert_allclose(ch.sum(axis=(2, 3)), 1.0, atol=1e-12)
-    c = ch.shape[-1] // 2
-    peaks = ch[0, :, c, c]
+    wl = CHANNEL_WAVELENGTHS_NM
+    weights = srgb_channel_weights(wl)
+    bank = KernelBank(eye, pupil_mm=4.0, pixel_arcmin=1.0, weights=weights, wavelengths_nm=wl,
+                      precision="double")
+    ch = bank.kernels(0.0)
+    assert ch.shape[0] == 3 and ch.dtype == np.float32
+    # each channel is the weighted sum of the single-wavelength PSFs (patient view, same size)
+    n = ch.shape[-1]
+    green = sum(w * psf(eye, pupil_mm=4.0, wavelength_nm=lam, pixel_arcmin=1.0, size=n,
+                        view="patient") for w, lam in zip(weights[1], wl, strict=True))
+    np.testing.assert_allclose(ch[1], green, rtol=0, atol=1e-6)
+    c = n // 2
+    peaks = ch[:, c, c]
     assert peaks[1] > peaks[0] > peaks[2]  # green sharpest (555 nm focus), blue most defocused
 
 
 def test_sce_apodisation_widens_the_core_slightly():
     eye = Eye.aberration_free()
     kw = dict(pupil_mm=6.0, wavelength_nm=555.0, pixel_arcmin=0.2, size=41, integrate=False)
-    assert eye.psf(sce=True, **kw)[20, 20] < eye.psf(**kw)[20, 20]
+    assert psf(eye, sce=True, **kw)[20, 20] < psf(eye, **kw)[20, 20]

@@ -2,8 +2,8 @@
 
 import pytest
 
-from vrr import quality
 from vrr.errors import VrrInputError
+from vrr.methods import quality
 
 # How much work a setting asks for, relative: slices per diopter × wavelengths per channel.
 WAVELENGTHS = {1: 1, 3: 3, "spectral": 31}

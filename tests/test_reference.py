@@ -6,21 +6,22 @@ import numpy as np
 import pytest
 from scipy.signal import fftconvolve
 
-from vrr import layers as L
-from vrr.chromatic import lca_defocus_d
 from vrr.errors import VrrInputError
-from vrr.eye import Eye
-from vrr.layers import Layer, LayeredScene
-from vrr.reference import (
+from vrr.methods.reference import (
     SingleLayerWarning,
     diffraction_blur_mrad,
     diffraction_defocus_d,
-    pupil_samples,
     render_reference,
     thin_lens,
 )
-from vrr.scene import scene_from_arrays
-from vrr.simulate import eye_state, simulate
+from vrr.methods.slices import simulate
+from vrr.optics.chromatic import lca_defocus_d
+from vrr.optics.eye import Eye
+from vrr.optics.focus import eye_state
+from vrr.optics.pupil import pupil_samples
+from vrr.render import layers as L
+from vrr.render.layers import Layer, LayeredScene
+from vrr.render.scene import scene_from_arrays
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 
@@ -329,12 +330,13 @@ def test_what_the_command_line_passes_works_and_accommodates_like_simulate():
     scene = _three_layers(16, 20).flatten()
     lines, calls = [], []
     with pytest.warns(SingleLayerWarning):
-        img, state = render_reference(
+        img = render_reference(
             scene, EYE, pupil_mm=4.0, focus_m=0.8, age_years=40, lca=True, keep_tilt=True,
             correct=True, sce=True, n_pupil=8, explain=lines.append,
-            progress=lambda done, total: calls.append((done, total)), return_state=True)
+            progress=lambda done, total: calls.append((done, total)))
     a, bf, amp = eye_state(EYE.corrected(), pupil_mm=4.0, focus_m=0.8, age_years=40)
-    assert (state.accommodation_d, state.best_focus_d, state.amplitude_d) == (a, bf, amp)
+    assert any(f"accommodation A = {a:.3f} D" in line and f"best focus {bf:+.3f} D" in line
+               and f"amplitude {amp:g} D" in line for line in lines)
     assert img.shape == (16, 20, 3) and np.all(np.isfinite(img))
     assert calls[-1] == (8, 8) and len(calls) == 8
     assert any(line.startswith("diffraction: none") for line in lines)

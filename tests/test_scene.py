@@ -7,9 +7,9 @@ import OpenImageIO as oiio
 import pytest
 
 from vrr import color
-from vrr import io as vio
 from vrr.errors import VrrInputError
-from vrr.scene import (
+from vrr.render import io as vio
+from vrr.render.scene import (
     MOTORCYCLE_CALIBRATION,
     Scene,
     demo_scene,

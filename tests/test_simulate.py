@@ -6,15 +6,30 @@ import numpy as np
 import pytest
 from scipy.signal import fftconvolve
 
-from vrr.cli import main
+from vrr.cli.main import main
 from vrr.errors import VrrInputError
-from vrr.eye import Eye
-from vrr.io import read_image, write_exr_rgbz
-from vrr.scene import demo_scene, scene_from_arrays
-from vrr.simulate import simulate
+from vrr.methods.quality import preset
+from vrr.methods.slices import EYE_OPTIONS, simulate
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.psf import psf
+from vrr.render.io import read_image, write_exr_rgbz
+from vrr.render.scene import demo_scene, scene_from_arrays
 
 PITCH_RAD = 2.0 * math.pi / (180 * 60)  # 2′ pixels
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")
+
+
+def render_with_state(s, eye, **kw):
+    """simulate() through an explicit EyeOptics: the image, the eye's state and kernel sizes."""
+    opts = {k: kw.pop(k) for k in list(kw) if k in EYE_OPTIONS}
+    if "quality" in kw:
+        opts["wavelengths_per_channel"] = preset(kw["quality"]).wavelengths_per_channel
+    optics = EyeOptics(eye, **opts)
+    img = simulate(s, optics, **kw)
+    channels = s.rgb.shape[2]
+    bank = optics.kernel_bank(s.pixel_pitch_rad, channels=channels)
+    return img, optics.light(channels)[0], bank.sizes
 
 
 def scene(rgb, depth):
@@ -33,10 +48,10 @@ def texture(h, w, seed=0):
 def test_plane_equals_convolution_with_the_vrr_psf_patient_kernel(tmp_path, capsys):
     # A = 1.5 D, plane at 0.5 m → ΔD = 1.5 − 2 = −0.5 D, a multiple of the 1/8 D step.
     rgb = texture(48, 56)
-    img, state = simulate(scene(rgb, np.full((48, 56), 0.5)), EYE, pupil_mm=4.0,
-                          accommodation_d=1.5, monochromatic_nm=550.0, crop_energy=1.0,
-                          return_state=True)
-    (d, size), = state.kernel_sizes.items()
+    img, state, sizes = render_with_state(scene(rgb, np.full((48, 56), 0.5)), EYE, pupil_mm=4.0,
+                                          accommodation_d=1.5, monochromatic_nm=550.0,
+                                          crop_energy=1.0)
+    (d, size), = sizes.items()
     assert d == pytest.approx(-0.5)
     out = tmp_path / "k.npy"
     code = main(["psf", "--eye", "wavefronts/isetbio_eye2.csv", "--pupil-mm", "4",
@@ -70,7 +85,7 @@ def _bar_scene(bar_depth, back_depth, back_rgb=None):
     return scene(rgb, depth), mask
 
 
-@pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")  # same window as the render
+@pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")  # same window as the render
 def test_in_focus_black_bar_over_blurred_white_background():
     # Fixating the bar at 0.5 m; the background at 4 m is 1.75 D out of focus. The bar is seen
     # through the in-focus PSF (4 mm, λ/D = 0.48′: not a delta at 2′ pixels), so the exact image
@@ -78,10 +93,10 @@ def test_in_focus_black_bar_over_blurred_white_background():
     # halo) nor leaves a gap beside it (no dark halo).
     s, mask = _bar_scene(0.5, 4.0)
     eye = Eye.aberration_free()
-    img, state = simulate(s, eye, pupil_mm=4.0, focus_m=0.5, monochromatic_nm=555.0,
-                          crop_energy=1.0, return_state=True)
-    size = state.kernel_sizes[0.0]
-    k0 = eye.psf(pupil_mm=4.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, view="patient")
+    img, state, sizes = render_with_state(s, eye, pupil_mm=4.0, focus_m=0.5, monochromatic_nm=555.0,
+                          crop_energy=1.0)
+    size = sizes[0.0]
+    k0 = psf(eye, pupil_mm=4.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, view="patient")
     expected = 1.0 - fftconvolve(np.pad(mask.astype(float), size // 2, mode="edge"), k0,
                                  mode="valid")
     np.testing.assert_allclose(img[..., 0], expected, atol=1e-4)
@@ -90,14 +105,14 @@ def test_in_focus_black_bar_over_blurred_white_background():
     np.testing.assert_allclose(img[:, [22, 23, 36, 37]], 1.0, atol=3e-3)  # no dark halo
 
 
-@pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")
+@pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")
 def test_blurred_black_bar_over_in_focus_white_background():
     s, mask = _bar_scene(0.4, 2.0)
     eye = Eye.aberration_free()
-    img, state = simulate(s, eye, pupil_mm=4.0, focus_m=2.0, monochromatic_nm=555.0,
-                          crop_energy=1.0, return_state=True)
-    size = state.kernel_sizes[round(0.5 - 2.5, 9)]
-    k = eye.psf(pupil_mm=4.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, defocus_d=-2.0,
+    img, state, sizes = render_with_state(s, eye, pupil_mm=4.0, focus_m=2.0, monochromatic_nm=555.0,
+                          crop_energy=1.0)
+    size = sizes[round(0.5 - 2.5, 9)]
+    k = psf(eye, pupil_mm=4.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, defocus_d=-2.0,
                 view="patient")
     r = size // 2
     blurred = fftconvolve(np.pad(mask.astype(float), r, mode="edge"), k, mode="valid")
@@ -119,17 +134,18 @@ def test_depth_ramp_shows_no_seams():
     assert steps.max() < 3 * np.diff(smooth[h // 2, 10:-10, 1]).max()
 
 
-@pytest.mark.filterwarnings("ignore::vrr.psf.TruncationWarning")  # same window as the render
+@pytest.mark.filterwarnings("ignore::vrr.optics.psf.TruncationWarning")  # same window as the render
 def test_focus_at_infinity_and_infinite_depth():
     # an aberration-free eye focused at infinity sees a scene at infinity with its in-focus PSF
     s = scene(texture(16, 16), np.full((16, 16), np.inf))
     eye = Eye.aberration_free()
-    img, state = simulate(s, eye, pupil_mm=2.0, focus_m=math.inf, monochromatic_nm=555.0,
-                          crop_energy=1.0, return_state=True)
+    img, state, sizes = render_with_state(s, eye, pupil_mm=2.0, focus_m=math.inf,
+    monochromatic_nm=555.0,
+                          crop_energy=1.0)
     assert state.accommodation_d == 0.0
-    (d, size), = state.kernel_sizes.items()
+    (d, size), = sizes.items()
     assert d == 0.0
-    k = eye.psf(pupil_mm=2.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, view="patient")
+    k = psf(eye, pupil_mm=2.0, wavelength_nm=555.0, pixel_arcmin=2.0, size=size, view="patient")
     ref = fftconvolve(np.pad(s.rgb[..., 0], size // 2, mode="edge"), k, mode="valid")
     np.testing.assert_allclose(img[..., 0], ref, atol=2e-5)
 
@@ -147,7 +163,7 @@ def test_nan_depth_is_filled_by_the_loader_and_never_reaches_the_output(tmp_path
     write_exr_rgbz(path, rgb, d2, fov_deg=20.0)
     npy = tmp_path / "d.npy"
     np.save(npy, depth)
-    from vrr.scene import load_scene
+    from vrr.render.scene import load_scene
 
     s = load_scene(path, depth=npy)
     assert s.filled[3:5, 3:9].all()
@@ -224,7 +240,7 @@ def test_cli_simulate_writes_png_and_exr_and_explains(tmp_path, capsys):
 
 def test_cli_simulate_user_errors(tmp_path, capsys):
     rgb = tmp_path / "rgb.png"
-    from vrr.io import write_image
+    from vrr.render.io import write_image
 
     write_image(rgb, np.full((8, 8, 3), 0.5, np.float32))
     depth = tmp_path / "d.npy"
@@ -290,8 +306,7 @@ def test_quality_presets_render_close_to_the_default(quality):
     z = np.broadcast_to(1.0 / np.linspace(2.0, 0.5, 32), (24, 32))  # a plane, 0.5 → 2 m
     s = scene(texture(24, 32), z)
     default = simulate(s, EYE, pupil_mm=4.0, focus_m=1.0)
-    img, state = simulate(s, EYE, pupil_mm=4.0, focus_m=1.0, quality=quality,
-                          return_state=True)
+    img, state, sizes = render_with_state(s, EYE, pupil_mm=4.0, focus_m=1.0, quality=quality)
     assert any(f"quality {quality}" in n for n in state.notes)
     assert np.abs(img - default).mean() < 0.01  # the study's error scale, not a new render
     with pytest.raises(VrrInputError, match="quality"):

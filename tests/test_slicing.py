@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from vrr.errors import VrrInputError
-from vrr.slicing import DEPTH_ORDERS, MAX_SLICE_SPAN, plan_slices
+from vrr.render.slicing import DEPTH_ORDERS, MAX_SLICE_SPAN, plan_slices
 
 
 def dense_weights(plan):

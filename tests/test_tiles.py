@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
-from vrr.eye import Eye
-from vrr.scene import scene_from_arrays
-from vrr.simulate import simulate
+from vrr.methods.slices import simulate
+from vrr.optics.eye import Eye
+from vrr.render.scene import scene_from_arrays
 
 
 def _scene(seed=0, h=70, w=90):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
-from vrr.zernike import (
+from vrr.wavefront.zernike import (
     _disc_quadrature,
     ansi_j_to_nm,
     ansi_j_to_noll,

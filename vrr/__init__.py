@@ -1,28 +1,79 @@
 """vrr — vision-realistic rendering: what a particular eye sees.
 
-Map of the package (arrays in, arrays out at the bottom; small objects on top):
+``import vrr`` is cheap: the names below are loaded on first use (PEP 562), as scikit-image does.
 
-- ``zernike``         OSA/ANSI Zernike polynomials, index conversions, derivatives, pupil rescaling
-- ``chromatic``       the human eye's longitudinal chromatic aberration (Thibos et al. 1992)
-- ``stiles_crawford`` Stiles–Crawford apodisation (Berendschot et al. 2001 ρ(λ))
-- ``aberrometer``     readers and writers for coefficient files
-- ``measurements``    readers for wavefront maps and Shack–Hartmann slope / spot files
-- ``fit``             the nlopt fit of Zernike coefficients to measurements
-- ``eye``             the ``Eye``: coefficients at a pupil and wavelength, refraction, focus
-- ``psf``             point-spread functions and PSF banks on a requested grid
-- ``color``           colour-science glue: sRGB channel weights, encodings
-- ``scene``, ``io``   RGB-D scenes and their loaders; OpenImageIO glue
-- ``slicing``         the slice plan: 1/8 D slices, interpolation weights
-- ``blur``            FFT convolution with cropped kernels and cached spectra
-- ``composite``       occlusion-aware compositing of the blurred slices (``render_slices``)
-- ``simulate``        patient simulation: eye state, per-slice PSF kernels, the render
-- ``optics``          thin-lens camera and eye behind one interface (kernels, rays)
-- ``methods``         the survey's methods: slices, Potmesil, Rokita, Shinya, reference
-- ``compare``         methods side by side with their errors; figures
-- ``layers``          layered (RGBA stack) scenes for ground truth
-- ``reference``       the ground-truth renderer: accumulation over the pupil
-- ``errors``          ``VrrInputError``: a user's mistake (the CLI exits 2)
-- ``cli``, ``cli_fit`` the ``vrr`` command line
+>>> import vrr
+>>> eye = vrr.Eye.from_file("wavefronts/case_myope_-3D.csv")
+>>> scene = vrr.load_scene("demo:motorcycle")
+>>> seen = vrr.simulate(scene, eye, pupil_mm=4.0, focus_m=3.0)      # doctest: +SKIP
+>>> vrr.write_image("myope_sees.png", seen, force=True)               # doctest: +SKIP
+
+The packages, lower layers first (each imports only from those before it):
+
+- ``vrr.errors``, ``vrr.checks``, ``vrr.files``, ``vrr.color``  the base: errors, argument
+  checks, atomic output files, colour-science glue
+- ``vrr.wavefront``  Zernike polynomials, coefficient files, wavefront maps and Shack–Hartmann
+  data, the nlopt fit
+- ``vrr.optics``     chromatic aberration, Stiles–Crawford, the pupil sampler, the Eye, focus,
+  PSFs and kernel banks, cameras (thin lens, eye)
+- ``vrr.render``     scenes and image I/O, layered scenes, the slice plan, FFT blur, compositing,
+  the strip scheduler, tiles
+- ``vrr.methods``    the rendering methods, one signature: slices (``simulate``), Potmesil,
+  Rokita, Shinya, the reference; comparisons and quality presets
+- ``vrr.cli``        the ``vrr`` command line
+
+Conventions (units, Zernike indexing, pupil axes, PSF orientation, defocus sign):
+docs/conventions.md.
 """
 
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+#: Public name → the module that defines it.
+_API = {
+    # eyes and their data
+    "Eye": "vrr.optics.eye",
+    "read_coefficients": "vrr.wavefront.coefficients",
+    "write_eye": "vrr.wavefront.coefficients",
+    "read_measurement": "vrr.wavefront.measurements",
+    "fit": "vrr.wavefront.fit",
+    # optics
+    "psf": "vrr.optics.psf",
+    "PsfBank": "vrr.optics.psf",
+    "KernelBank": "vrr.optics.psf",
+    "ThinLens": "vrr.optics.camera",
+    "EyeOptics": "vrr.optics.eye_optics",
+    # scenes and images
+    "Scene": "vrr.render.scene",
+    "load_scene": "vrr.render.scene",
+    "scene_from_arrays": "vrr.render.scene",
+    "LayeredScene": "vrr.render.layers",
+    "layered_scene": "vrr.render.layers",
+    "read_image": "vrr.render.io",
+    "write_image": "vrr.render.io",
+    # rendering
+    "simulate": "vrr.methods.slices",
+    "render": "vrr.methods",
+    "METHODS": "vrr.methods",
+    "compare": "vrr.methods.compare",
+    # errors
+    "VrrInputError": "vrr.errors",
+}
+
+__all__ = sorted(_API) + ["__version__"]
+
+
+def __getattr__(name):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'vrr' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return __all__

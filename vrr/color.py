@@ -11,10 +11,23 @@ References
 
 from __future__ import annotations
 
+import warnings
+from functools import cache
+
 import numpy as np
 
-from ._colour import colour
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
+
+
+@cache
+def colour_science():
+    """The ``colour`` package, imported on first use (it takes about a second) and without the
+    warning it gives when matplotlib is absent: vrr does not plot through it."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*Matplotlib.*")
+        import colour
+    return colour
+
 
 #: Wavelengths (nm) over which per-channel PSFs are weighted: 400–700 nm in 10 nm steps.
 CHANNEL_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
@@ -27,7 +40,7 @@ def _cie1931(wavelengths_nm):
     wl = np.asarray(wavelengths_nm, dtype=float).ravel()
     if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
         raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
-    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    cmfs = colour_science().MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     return wl, np.stack([np.interp(wl, cmfs.wavelengths, cmfs.values[:, i]) for i in range(3)])
 
 
@@ -49,7 +62,7 @@ def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
         Rows R, G, B; each row sums to 1. Dimensionless.
     """
     wl, xyz = _cie1931(wavelengths_nm)
-    rgb = colour.RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB @ xyz
+    rgb = colour_science().RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB @ xyz
     rgb = np.clip(rgb, 0.0, None)
     sums = rgb.sum(axis=1, keepdims=True)
     if np.any(sums <= 0):
@@ -124,7 +137,7 @@ def decode(image, encoding: str) -> np.ndarray:
     if encoding == "linear":
         return image
     if encoding == "srgb":
-        return np.asarray(colour.cctf_decoding(image, function="sRGB"), dtype=np.float32)
+        return np.asarray(colour_science().cctf_decoding(image, function="sRGB"), dtype=np.float32)
     raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")
 
 
@@ -134,5 +147,5 @@ def encode(image, encoding: str) -> np.ndarray:
     if encoding == "linear":
         return image
     if encoding == "srgb":
-        return np.asarray(colour.cctf_encoding(image, function="sRGB"), dtype=np.float32)
+        return np.asarray(colour_science().cctf_encoding(image, function="sRGB"), dtype=np.float32)
     raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")

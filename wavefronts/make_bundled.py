@@ -15,9 +15,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from vrr._files import atomic_write
-from vrr.aberrometer import CoefficientRecord, read_coefficients, write_eye_csv
 from vrr.errors import VrrInputError
+from vrr.files import atomic_write
+from vrr.wavefront.coefficients import CoefficientRecord, read_coefficients, write_eye_csv
 
 REPO = Path(__file__).resolve().parent.parent
 OUT = REPO / "wavefronts"

@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vrr.aberrometer import CoefficientRecord, read_coefficients, write_eye_csv
 from vrr.errors import VrrInputError
-from vrr.eye import Eye, defocus_coefficient_um
+from vrr.optics.eye import Eye
+from vrr.optics.focus import defocus_coefficient_um
+from vrr.wavefront.coefficients import CoefficientRecord, read_coefficients, write_eye_csv
 
 OUT = Path(__file__).resolve().parent
 PUPIL = 6.0

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vrr._files import atomic_write
-from vrr.aberrometer import read_coefficients
 from vrr.errors import VrrInputError
-from vrr.zernike import wavefront
+from vrr.files import atomic_write
+from vrr.wavefront.coefficients import read_coefficients
+from vrr.wavefront.zernike import wavefront
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "exports"

@@ -15,10 +15,10 @@ checks this formula) — and a blurred object in front of an in-focus one neithe
 reveals anything behind it (only colours of the pinhole image appear).
 
 Vectorised as grouped scatters. The defocus map is cut into bins at multiples of ``step_d``
-(:func:`vrr.slicing.plan_slices`), each pixel shared between the two bins around its defocus by
-linear interpolation in diopters (weights 1 − f and f). Bin k holds the premultiplied planes
-``w_k·c`` and ``w_k``; each is convolved (FFT, :mod:`vrr.blur`) with the bin's kernel ``K_k`` and
-the results summed over bins, then the colour sum is divided by the weight sum.
+(:func:`vrr.render.slicing.plan_slices`), each pixel shared between the two bins around its defocus
+by linear interpolation in diopters (weights 1 − f and f). Bin k holds the premultiplied planes
+``w_k·c`` and ``w_k``; each is convolved (FFT, :mod:`vrr.render.blur`) with the bin's kernel ``K_k``
+and the results summed over bins, then the colour sum is divided by the weight sum.
 
 Gather/scatter equivalence. The convolution ``(K * x)(p) = Σ_q K(p − q)·x_q`` of a bin's plane
 *is* the scatter of each of its pixels q with the kernel centred on q (not the gather
@@ -27,11 +27,11 @@ asymmetric ones (an eye's PSF in the patient view) included, because the kernel 
 convolution, not a correlation. Summed over bins it is Potmesil's scatter with ``K_q`` the
 interpolated kernel ``(1 − f)·K_k + f·K_{k+1}`` of pixel q; with a one-depth scene and ΔD on a
 bin every pixel has the same kernel and the result is exactly the convolution of the image with
-it (edge-replicated frame, as in :mod:`vrr.composite`).
+it (edge-replicated frame, as in :mod:`vrr.render.composite`).
 
 Bins. With a thin lens the default bin width makes the circle of confusion grow by at most
-:data:`vrr.optics.BIN_DIAMETER_PX` (½ px of diameter) from bin to bin (never wider than 1/8 D);
-with an eye, 1/8 D (each bin costs a PSF per channel). Cost: one FFT of the bin's bounding box
+:data:`vrr.optics.camera.BIN_DIAMETER_PX` (½ px of diameter) from bin to bin (never wider than 1/8
+D); with an eye, 1/8 D (each bin costs a PSF per channel). Cost: one FFT of the bin's bounding box
 (grown by the kernel radius) per bin; memory, the frame's sums plus one box.
 
 References
@@ -49,9 +49,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import blur
-from ..slicing import plan_slices
-from ._common import (
+from vrr.methods.common import (
     check_callables,
     check_optics,
     clip_to_input,
@@ -60,6 +58,8 @@ from ._common import (
     to_image,
     visible_scene,
 )
+from vrr.render import blur
+from vrr.render.slicing import plan_slices
 
 
 def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers: int | None = -1,
@@ -68,14 +68,15 @@ def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers:
 
     Parameters
     ----------
-    scene : vrr.scene.Scene or vrr.layers.LayeredScene
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
         The scene (a layered one is flattened to its visible RGB-D image first).
-    optics : vrr.optics.Optics
+    optics : vrr.optics.camera.Optics
         Thin lens or eye: gives ΔD per pixel and the kernel of each bin.
     step_d : float, optional
-        Defocus bin width, D (default: the optics' :meth:`~vrr.optics.Optics.default_step_d`).
+        Defocus bin width, D (default: the optics'
+        :meth:`~vrr.optics.camera.Optics.default_step_d`).
     crop_energy : float
-        Energy kept when cropping each kernel, in (0, 1] (:func:`vrr.blur.crop_kernel`).
+        Energy kept when cropping each kernel, in (0, 1] (:func:`vrr.render.blur.crop_kernel`).
     workers : int or None
         scipy.fft threads (−1: all cores).
     explain, progress : callable, optional

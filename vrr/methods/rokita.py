@@ -8,13 +8,14 @@ variance n/2 per axis; the number of passes is chosen from the blur size so that
 the circle of confusion's second moment: a uniform disc d pixels across has ``σ² = d²/16`` per
 axis, so ``n = ⌊d²/8⌋`` passes and one last pass ``[a, 1 − 2a, a]`` (separable, variance 2a,
 a ∈ [0, ¼)) makes up the remainder exactly (:func:`passes_for`). The diameter is the optics'
-:meth:`~vrr.optics.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD|, its aberrations and
+:meth:`~vrr.optics.camera.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD|, its aberrations and
 chromatic blur not counted — Rokita's blur is isotropic and shape-free by construction).
 
 How far from a uniform disc
     By the central limit theorem the n-pass kernel tends to a Gaussian of σ = d/4, not to the
     disc: same centroid and second moment, but no sharp rim. The L1 distance ``Σ|K_n − K_disc|``
-    to the pixel-integrated disc (:func:`vrr.optics.disc_kernel`), from :func:`disc_distance`:
+    to the pixel-integrated disc (:func:`vrr.optics.camera.disc_kernel`), from
+    :func:`disc_distance`:
 
     ==============  =====  =====  =====  =====  =====  =====  =====
     diameter (px)   1      2      4      8      16     32     64
@@ -66,9 +67,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.ndimage import correlate1d
 
-from ..optics import _real, disc_kernel
-from ..slicing import plan_slices
-from ._common import (
+from vrr.checks import number
+from vrr.methods.common import (
     check_callables,
     check_optics,
     clip_to_input,
@@ -76,6 +76,8 @@ from ._common import (
     to_image,
     visible_scene,
 )
+from vrr.optics.camera import disc_kernel
+from vrr.render.slicing import plan_slices
 
 #: Per-axis variance of one binomial 3×3 pass, px².
 PASS_VARIANCE = 0.5
@@ -92,7 +94,7 @@ def passes_for(diameter_px) -> tuple[int, float]:
 
     ``n·½ + 2a = d²/16``, the disc's per-axis second moment (px²); 0 ≤ a < ¼. Domain: d ≥ 0.
     """
-    d = _real(diameter_px, "diameter_px", "pixels", positive=False)
+    d = number(diameter_px, "diameter_px", "pixels", positive=False)
     variance = d * d / 16.0
     n = int(math.floor(variance / PASS_VARIANCE + 1e-12))
     a = max(0.0, (variance - n * PASS_VARIANCE) / 2.0)
@@ -141,12 +143,13 @@ def rokita(scene, optics, *, step_d=None, explain: Callable | None = None,
 
     Parameters
     ----------
-    scene : vrr.scene.Scene or vrr.layers.LayeredScene
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
         The scene (a layered one is flattened first).
-    optics : vrr.optics.Optics
+    optics : vrr.optics.camera.Optics
         Gives ΔD per pixel and the circle of confusion's diameter (only its size is used).
     step_d : float, optional
-        Defocus bin width, D (default: the optics' :meth:`~vrr.optics.Optics.default_step_d`).
+        Defocus bin width, D (default: the optics'
+        :meth:`~vrr.optics.camera.Optics.default_step_d`).
     explain, progress : callable, optional
         ``explain(line)`` receives the bins and passes; ``progress(done, total)`` after each
         group of passes.

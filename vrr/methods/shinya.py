@@ -9,12 +9,12 @@ over the slots. An in-focus occluder then stays opaque: its own rays land on its
 nearer than any blurred background ray that reaches them, and win every slot (the survey's
 Figure 4, right).
 
-Here the slots are the optics' lens samples (:meth:`vrr.optics.Optics.rays`: M points of the
-sunflower spiral over the aperture, :func:`vrr.reference.pupil_samples`), and each slot m is
+Here the slots are the optics' lens samples (:meth:`vrr.optics.camera.Optics.rays`: M points of the
+sunflower spiral over the aperture, :func:`vrr.methods.reference.pupil_samples`), and each slot m is
 filled in one vectorised step: every pixel q, of defocus ΔD_q, lands at
 ``round(q − o_m(q))`` with the parallax ``o_m(q) = (g_m + ΔD_q·u_m)·1e-3 / pitch`` pixels (lens
 point u_m in mm, for a thin lens g = 0; an eye adds its wavefront slope g_m and, per channel, its
-chromatic defocus) — exactly the rays :func:`vrr.reference.render_reference` traces, in the
+chromatic defocus) — exactly the rays :func:`vrr.methods.reference.render_reference` traces, in the
 patient view. The depth test is a z-buffer per slot: pixels are ranked near to far once (depth,
 then position, so ties are deterministic) and ``numpy.minimum.at`` keeps the lowest rank landing
 on each pixel. So on a plane at one depth every slot is a shift of the image and the result is
@@ -55,8 +55,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import VrrInputError
-from ._common import check_callables, check_optics, count_option, to_image, visible_scene
+from vrr.errors import VrrInputError
+from vrr.methods.common import check_callables, check_optics, count_option, to_image, visible_scene
 
 #: Default number of lens-direction slots per pixel (the survey's RDBs hold tens of rays).
 DEFAULT_SLOTS = 48
@@ -68,15 +68,15 @@ def shinya(scene, optics, *, n_slots: int = DEFAULT_SLOTS, seed: int = 0,
 
     Parameters
     ----------
-    scene : vrr.scene.Scene or vrr.layers.LayeredScene
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
         The scene (a layered one is flattened to its visible RGB-D image first).
-    optics : vrr.optics.Optics
+    optics : vrr.optics.camera.Optics
         Gives ΔD per pixel and the lens samples (their displacement per diopter).
     n_slots : int
         Lens-direction slots per pixel, M ≥ 1.
     seed : int
         0: the plain sunflower spiral; > 0: a randomised replica of it
-        (:func:`vrr.reference.pupil_samples`).
+        (:func:`vrr.methods.reference.pupil_samples`).
     explain, progress : callable, optional
         ``explain(line)`` receives the set-up; ``progress(done, total)`` after each slot.
 

@@ -9,8 +9,9 @@ faster setting matched it on both mean PSNR and mean CIEDE2000. A preset fixes
 - ``wavelengths_per_channel``: ``'spectral'`` (vrr's default: 31 wavelengths, 400–700 nm in
   10 nm steps, weighted by the sRGB channel sensitivities) or a number m: each channel's spectral
   weight cut into m strata of equal weight, each traced at its weighted-mean wavelength
-  (m = 1: the channel's centroid wavelength). ``simulate`` has no option for this yet;
-- ``precision``: the PSF FFT precision, ``'single'`` or ``'double'`` (:data:`vrr.psf.PRECISIONS`).
+  (m = 1: the channel's centroid wavelength; ``simulate(wavelengths_per_channel=...)``);
+- ``precision``: the PSF FFT precision, ``'single'`` or ``'double'``
+  (:data:`vrr.optics.psf.PRECISIONS`; applied to the kernel bank).
 
 and carries the error the study measured for it against the ground-truth reference renderer
 (mean over its four layered scenes, on the sRGB-encoded image: PSNR, RMS error in the band within
@@ -19,15 +20,15 @@ spectral, single), so ``--explain`` can say what a preset costs and buys. The nu
 that study's scenes (128 × 128 px, a measured eye at a 6 mm pupil, chromatic aberration on,
 blur mostly ≥ 0.5 D); they are a guide for other scenes, not a bound.
 
-Nothing here renders: the command line (or a script) maps a preset onto ``simulate``'s options.
+Nothing here renders: ``simulate(quality=...)`` maps a preset onto its options.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import VrrInputError
-from .psf import PRECISIONS
+from vrr.errors import VrrInputError
+from vrr.optics.psf import PRECISIONS
 
 #: Values ``wavelengths_per_channel`` may take.
 WAVELENGTH_CHOICES = (1, 3, "spectral")

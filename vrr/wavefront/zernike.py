@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 __all__ = [
     "ansi_j_to_nm",
@@ -371,7 +371,8 @@ def wavefront_gradient(coefficients, x, y):
     Ty = cheb.chebvander(y.ravel(), n)
     Bx, By = cheb.chebder(B, axis=0), cheb.chebder(B, axis=1)
     gx, gy = np.empty(x.size), np.empty(x.size)
-    # Row blocks of ≤ 2¹⁸ multiply-adds keep OpenBLAS on the calling thread (vrr.psf explains).
+    # Row blocks of ≤ 2¹⁸ multiply-adds keep OpenBLAS on the calling thread (vrr.optics.psf
+    # explains).
     step = max(1, 2**18 // B.size)
     for s in range(0, x.size, step):
         tx, ty = Tx[s:s + step], Ty[s:s + step]

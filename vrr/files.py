@@ -7,7 +7,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 
 def check_output(path, *, force: bool = False, inputs: Iterable = ()) -> Path:

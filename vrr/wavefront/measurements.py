@@ -13,7 +13,7 @@ pupil diameter unless the sample spacing is given.
 
 A malformed file raises :class:`~vrr.errors.VrrInputError` with one line naming the file, the line
 and the problem. The Zemax "Zernike Standard Coefficient" listing (Noll order, waves) is read into
-a :class:`~vrr.aberrometer.CoefficientRecord` by :func:`read_zemax_zernike`.
+a :class:`~vrr.wavefront.coefficients.CoefficientRecord` by :func:`read_zemax_zernike`.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .aberrometer import SIDES, CoefficientRecord, _check_value, _noll_vector_to_ansi
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
+from vrr.wavefront.coefficients import SIDES, CoefficientRecord, _check_value, _noll_vector_to_ansi
 
 __all__ = [
     "KINDS",
@@ -370,7 +370,7 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
         kind = detect_kind(path)
         if kind == "zemax":
             raise VrrInputError(f"{path}: a Zemax Zernike coefficient listing, not a measurement; "
-                                "read it with vrr.measurements.read_zemax_zernike")
+                                "read it with vrr.wavefront.measurements.read_zemax_zernike")
     if kind == "map":
         return read_map(path, pupil_mm=pupil_mm, sample_mm=sample_mm, wavelength_nm=wavelength_nm)
     if sample_mm is not None:

@@ -21,7 +21,7 @@ from collections import OrderedDict
 import numpy as np
 import scipy.fft
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 #: Border extensions :func:`fft_convolve` knows.
 BORDERS = {

@@ -27,7 +27,7 @@ Missing-depth policy
 Field of view
 -------------
 Taken from ``fov_deg``, else ``focal_px`` (the centre pixel spans ``1/focal_px`` rad), else the
-file's :data:`vrr.io.FOV_ATTRIBUTE` header attribute (``vrr:fov_deg``), else it is an error.
+file's :data:`vrr.render.io.FOV_ATTRIBUTE` header attribute (``vrr:fov_deg``), else it is an error.
 The pixel pitch is ``2·tan(FOV/2)/width`` radians (ARCHITECTURE.md).
 """
 
@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from . import color
-from .errors import VrrInputError
-from .io import FOV_ATTRIBUTE, read_image
+from vrr import color
+from vrr.errors import VrrInputError
+from vrr.render.io import FOV_ATTRIBUTE, read_image
 
 #: Calibration of scikit-image's down-sampled (500×741) Middlebury 2014 Motorcycle pair, from
 #: ``skimage.data.stereo_motorcycle``'s docstring.
@@ -93,7 +93,7 @@ class Scene:
             rgb = rgb[:, :, np.newaxis]
         if rgb.ndim != 3 or rgb.shape[2] not in (1, 3):
             raise VrrInputError(f"`rgb` must be H×W×3 or H×W×1 (grey); got shape {rgb.shape}")
-        _check_colour(rgb, "`rgb`")
+        check_colour(rgb, "`rgb`")
         self.rgb = np.ascontiguousarray(rgb, dtype=np.float32)
         depth = np.asarray(self.depth_m)
         if depth.shape != rgb.shape[:2]:
@@ -103,7 +103,7 @@ class Scene:
         bad = ~_valid_depth(depth)
         if bad.any():
             raise VrrInputError(f"`depth_m` has {int(bad.sum())} NaN or non-positive values; "
-                                "fill them first (vrr.scene.fill_missing_depth)")
+                                "fill them first (vrr.render.scene.fill_missing_depth)")
         self.depth_m = depth
         pitch = float(self.pixel_pitch_rad)
         if not (math.isfinite(pitch) and pitch > 0):
@@ -146,7 +146,7 @@ def _valid_depth(depth: np.ndarray) -> np.ndarray:
         return depth > 0  # NaN compares False
 
 
-def _check_colour(rgb: np.ndarray, where: str) -> None:
+def check_colour(rgb: np.ndarray, where: str) -> None:
     if rgb.size == 0:
         raise VrrInputError(f"{where}: the image is empty (shape {rgb.shape}); "
                             "give a non-empty image")
@@ -267,11 +267,11 @@ def scene_from_arrays(rgb, depth_m, *, fov_deg: float | None = None,
         raise VrrInputError(f"`rgb` must be a non-empty H×W×3, H×W×1 or H×W array; "
                             f"got shape {rgb.shape}")
     if pixel_pitch_rad is None:
-        pixel_pitch_rad = _pitch_from_fov(fov_deg, rgb.shape[1], "`fov_deg`")
+        pixel_pitch_rad = pitch_from_fov(fov_deg, rgb.shape[1], "`fov_deg`")
     return Scene(rgb, depth_m, pixel_pitch_rad, encoding=encoding, name=name)
 
 
-def _pitch_from_fov(fov_deg, width: int, where: str) -> float:
+def pitch_from_fov(fov_deg, width: int, where: str) -> float:
     try:
         fov = float(fov_deg)
     except (TypeError, ValueError):
@@ -393,7 +393,7 @@ def _file_fov(attrs: dict, path) -> float | None:
 
 
 def _choose_pitch(width: int, *, fov_deg, focal_px, file_fovs, where) -> float:
-    pitch_fov = None if fov_deg is None else _pitch_from_fov(fov_deg, width, "`fov_deg`")
+    pitch_fov = None if fov_deg is None else pitch_from_fov(fov_deg, width, "`fov_deg`")
     pitch_focal = None
     if focal_px is not None:
         try:
@@ -415,7 +415,7 @@ def _choose_pitch(width: int, *, fov_deg, focal_px, file_fovs, where) -> float:
         return pitch_focal
     for fov, src in file_fovs:
         if fov is not None:
-            return _pitch_from_fov(fov, width, f"{src}: {FOV_ATTRIBUTE}")
+            return pitch_from_fov(fov, width, f"{src}: {FOV_ATTRIBUTE}")
     raise VrrInputError(f"{where}: field of view unknown; pass --fov-deg (the horizontal "
                         "field of view in degrees) or --focal-px")
 
@@ -506,7 +506,7 @@ def load_scene(spec, *, depth=None, depth_scale_m: float | None = None, disparit
     pixels, names, meta = read_image(path)
     colour_idx, colour_layer = _pick_colour(names, path)
     raw = pixels[..., colour_idx]
-    _check_colour(raw, str(path))
+    check_colour(raw, str(path))
     rgb = color.decode(raw, meta["encoding"])
     height, width = raw.shape[:2]
     file_fovs = [(_file_fov(meta["attributes"], path), path)]

@@ -67,9 +67,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import VrrInputError
-from .measurements import Measurement
-from .zernike import ansi_j_to_nm, n_modes, order_of, zernike_basis
+from vrr.errors import VrrInputError
+from vrr.wavefront.measurements import Measurement
+from vrr.wavefront.zernike import ansi_j_to_nm, n_modes, order_of, zernike_basis
 
 __all__ = ["COND_MAX", "MAX_ORDER", "FitWarning", "FitResult", "design_matrix", "fit",
            "supported_order", "fit_listing"]
@@ -164,12 +164,12 @@ class FitResult:
         }
 
     def to_record(self, *, wavelength_nm=None, side=None):
-        """The fit as a :class:`~vrr.aberrometer.CoefficientRecord` (for ``write_eye``).
+        """The fit as a :class:`~vrr.wavefront.coefficients.CoefficientRecord` (for ``write_eye``).
 
         ``wavelength_nm`` (nm) and ``side`` override the measurement's. The meta data record the
         provenance: the measurement, the order, residual, condition number and centre.
         """
-        from .aberrometer import CoefficientRecord
+        from vrr.wavefront.coefficients import CoefficientRecord
 
         unit = self.residual_unit
         what = (f"fitted by vrr fit from {self.source or 'a measurement'} ({self.kind}, "
@@ -191,8 +191,8 @@ class FitResult:
             side=self.side if side is None else side, source="", meta=meta)
 
     def to_eye(self, *, wavelength_nm=None, side=None):
-        """The fit as an :class:`~vrr.eye.Eye` (needs a wavelength, nm; side defaults to OD)."""
-        from .eye import Eye
+        """The fit as an :class:`~vrr.optics.eye.Eye` (needs a wavelength, nm)."""
+        from vrr.optics.eye import Eye
 
         wl = self.wavelength_nm if wavelength_nm is None else wavelength_nm
         if wl is None:
@@ -443,7 +443,7 @@ def support_centre(x, y, spacing):
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if spacing is None:
-        from .measurements import _nn_spacing
+        from vrr.wavefront.measurements import _nn_spacing
 
         spacing = _nn_spacing(x, y)
     if spacing is None or x.size < 3:
@@ -488,7 +488,7 @@ def edge_circle(x, y, spacing):
     if x.size < 5:
         return None
     if spacing is None:
-        from .measurements import _nn_spacing
+        from vrr.wavefront.measurements import _nn_spacing
 
         spacing = _nn_spacing(x, y)
         if spacing is None:

@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,7 +80,7 @@ def _add_eye_options(p, *, positional=False):
 
 
 def _load_eye(args, path):
-    from .eye import Eye
+    from vrr.optics.eye import Eye
 
     if path is None:
         if args.eye_pupil_mm or args.eye_wavelength_nm or args.eye_index is not None:
@@ -102,14 +102,16 @@ def _check_pupil(eye, pupil_mm, path):
 
 
 def _cmd_psf(args):
-    from ._files import atomic_write, check_output
+    from vrr.files import atomic_write, check_output
 
     out = check_output(args.out, force=args.force, inputs=[args.eye])
     if out.suffix.lower() != ".npy":
         raise VrrInputError(f"--out {out}: the PSF is written as a NumPy array; use a .npy name")
     eye = _load_eye(args, args.eye)
     _check_pupil(eye, args.pupil_mm, args.eye)
-    psf = eye.psf(pupil_mm=args.pupil_mm, wavelength_nm=args.wavelength_nm,
+    from vrr.optics.psf import psf as eye_psf
+
+    psf = eye_psf(eye, pupil_mm=args.pupil_mm, wavelength_nm=args.wavelength_nm,
                   pixel_arcmin=args.pixel_arcmin, size=args.size, defocus_d=args.defocus_d,
                   lca=not args.no_lca, keep_tilt=args.keep_tilt, sce=args.sce, view=args.view,
                   integrate=not args.point)
@@ -178,10 +180,10 @@ class _Progress:
 
 
 def _cmd_simulate(args):
-    from ._files import check_output
-    from .io import write_image
-    from .scene import load_scene
-    from .simulate import simulate
+    from vrr.files import check_output
+    from vrr.methods.slices import simulate
+    from vrr.render.io import write_image
+    from vrr.render.scene import load_scene
 
     inputs = [args.scene, args.depth, args.disparity, args.eye]
     inputs = [p for p in inputs if p and not str(p).startswith("demo:")]
@@ -218,15 +220,12 @@ def _cmd_simulate(args):
     if args.step_d is None:
         args.step_d = 0.125
     if args.method == "slices" and args.optics == "eye":
-        image = simulate(scene, optics, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
-                         accommodation_d=args.accommodation_d, age_years=args.age,
-                         accommodation_max_d=args.accommodation_max_d, step_d=args.step_d,
-                         monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                         keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
-                         max_memory_bytes=budget - frame, explain=explain, tile_px=tile,
-                         quality=args.quality, progress=progress)
+        image = simulate(scene, optics, step_d=args.step_d, max_memory_bytes=budget - frame,
+                         explain=explain, tile_px=tile, quality=args.quality,
+                         wavelengths_per_channel=optics.wavelengths_per_channel,
+                         progress=progress)
     else:
-        from .methods import render
+        from vrr.methods import render
 
         options = {"explain": explain, "progress": progress}
         if args.method == "slices":
@@ -240,11 +239,10 @@ def _cmd_simulate(args):
     return 0
 
 
-def _simulation_optics(args, *, fast_eye=True):
-    """A vrr.optics object from the simulate options; with ``fast_eye``, the bare Eye when the
-    eye's slices method runs (simulate's own path)."""
+def _simulation_optics(args):
+    """The optics (a ThinLens or an EyeOptics) the simulate and compare options describe."""
     if args.optics == "thinlens":
-        from .optics import ThinLens
+        from vrr.optics.camera import ThinLens
 
         eye_only = [name for name, value in (
             ("--eye", args.eye), ("--pupil-mm", args.pupil_mm),
@@ -271,15 +269,17 @@ def _simulation_optics(args, *, fast_eye=True):
                             "--accommodation-d A")
     eye = _load_eye(args, args.eye)
     _check_pupil(eye, args.pupil_mm, args.eye)
-    if fast_eye and args.method == "slices":
-        return eye
-    from .optics import EyeOptics
+    from vrr.methods.quality import preset
+    from vrr.optics.eye_optics import EyeOptics
 
+    quality = getattr(args, "quality", None)
+    wavelengths = "spectral" if quality is None else preset(quality).wavelengths_per_channel
     return EyeOptics(eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
                      accommodation_d=args.accommodation_d, age_years=args.age,
                      accommodation_max_d=args.accommodation_max_d,
                      monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce)
+                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
+                     wavelengths_per_channel=wavelengths)
 
 
 def _add_scene_optics(p):
@@ -364,10 +364,10 @@ def _add_simulate(sub):
 
 
 def _cmd_compare(args):
-    from ._files import check_output
-    from .compare import compare, figure
-    from .methods import METHODS
-    from .scene import load_scene
+    from vrr.files import check_output
+    from vrr.methods import METHODS
+    from vrr.methods.compare import compare, figure
+    from vrr.render.scene import load_scene
 
     inputs = [p for p in (args.scene, args.depth, args.disparity, args.eye)
               if p and not str(p).startswith("demo:")]
@@ -382,7 +382,7 @@ def _cmd_compare(args):
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
-    optics = _simulation_optics(args, fast_eye=False)
+    optics = _simulation_optics(args)
     explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
     result = compare(scene, optics, methods=names, reference=not args.no_reference,
                      n_pupil=args.n_pupil, explain=explain)
@@ -453,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_simulate(sub)
     _add_compare(sub)
-    from .cli_fit import add_fit_command
+    from vrr.cli.fit import add_fit_command
     add_fit_command(sub, number=_number, count=_count)
     return parser
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 #: Ways to order slices by distance from their defocus. ΔD = A − 1/z grows with the distance z, so
 #: vrr's own defocus maps are "descending": far to near is descending ΔD.

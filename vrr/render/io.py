@@ -2,7 +2,7 @@
 
 Reading (:func:`read_image`) returns float32 pixels, the channel names and what the file says about
 itself, including whether its values are display-encoded (sRGB) or linear light. Writing
-(:func:`write_image`, :func:`write_exr_rgbz`) goes through :func:`vrr._files.atomic_write`, so a
+(:func:`write_image`, :func:`write_exr_rgbz`) goes through :func:`vrr.files.atomic_write`, so a
 file is never half written, never replaced without ``force`` and never one of the inputs.
 
 Encodings
@@ -20,7 +20,7 @@ Scene metadata
 --------------
 :data:`FOV_ATTRIBUTE` (``"vrr:fov_deg"``, a float header attribute) records a scene's
 horizontal field of view in degrees; :func:`write_exr_rgbz` writes it and
-:func:`vrr.scene.load_scene` reads it.
+:func:`vrr.render.scene.load_scene` reads it.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from . import color
-from ._files import atomic_write
-from .errors import VrrInputError
+from vrr import color
+from vrr.errors import VrrInputError
+from vrr.files import atomic_write
 
 #: Header attribute holding a scene's horizontal field of view, degrees (float, 0 < fov < 180).
 FOV_ATTRIBUTE = "vrr:fov_deg"
@@ -332,7 +332,7 @@ def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = No
     RuntimeError
         Non-finite colour or alpha, or depth that is NaN or ≤ 0 (a bug upstream).
     VrrInputError
-        Not an ``.exr`` name, ``fov_deg`` out of range, or as for :func:`vrr._files.check_output`.
+        Not an ``.exr`` name, ``fov_deg`` out of range, or as for :func:`vrr.files.check_output`.
     """
     if _kind_of(path) != "exr":
         raise VrrInputError(f"{path}: scenes with depth are written as EXR; name it .exr")

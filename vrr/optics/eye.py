@@ -15,85 +15,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 
 import numpy as np
-import scipy.fft as sfft
-from scipy.optimize import minimize_scalar
 
-from .chromatic import lca_defocus_d
-from .errors import VrrInputError
-from .psf import psf_from_coefficients
-from .stiles_crawford import sce_rho
-from .zernike import (
+from vrr.errors import VrrInputError
+from vrr.optics.chromatic import lca_defocus_d
+from vrr.optics.focus import (
+    DEFAULT_ACCOMMODATION_MAX_D,
+    accommodation_amplitude_d,
+    best_focus,
+    defocus_coefficient_um,
+    power_vector,
+    strehl_ratio,
+)
+from vrr.optics.stiles_crawford import sce_rho
+from vrr.wavefront.zernike import (
     ansi_j_to_nm,
     mirror_x,
-    normalisation,
     rescale_pupil,
-    rho2_coefficient,
-    wavefront_grid,
 )
 
 #: Data wavelength of the aberration-free eye, nm.
 ABERRATION_FREE_WAVELENGTH_NM = 555.0
 
-#: Default amplitude of accommodation when no age is given, D.
-DEFAULT_ACCOMMODATION_MAX_D = 10.0
-
 SIDES = ("OD", "OS")
-
-
-def accommodation_amplitude_d(age_years) -> float:
-    """Hofstetter's average amplitude of accommodation, ``max(0, 18.5 − 0.3·age)`` D.
-
-    Parameters
-    ----------
-    age_years : float
-        Age, years (0–120).
-    """
-    a = float(age_years)
-    if not (math.isfinite(a) and 0 <= a <= 120):
-        raise VrrInputError(f"`age` must be between 0 and 120 years; got {age_years}")
-    return max(0.0, 18.5 - 0.3 * a)
-
-
-def defocus_coefficient_um(defocus_d, pupil_mm):
-    """c₂⁰ (µm) of a defocus ΔD (D) over a pupil of diameter ``pupil_mm``: ΔD·r²/(4√3)."""
-    r = pupil_mm / 2.0
-    return defocus_d * r * r / (4.0 * math.sqrt(3.0))
-
-
-def _refraction_from(c, pupil_mm, paraxial):
-    """Power vector (M, J0, J45) and minus-cylinder sphere/cylinder/axis, D (corneal plane)."""
-    r2 = (pupil_mm / 2.0) ** 2
-    M = J0 = J45 = 0.0
-    for j, cj in enumerate(c):
-        if cj == 0:
-            continue
-        n, m = ansi_j_to_nm(j)
-        if n < 2 or abs(m) not in (0, 2) or (not paraxial and n != 2):
-            continue
-        # Curvature at the pupil centre: the ρ² term of the mode, N·(ρ² coefficient)·c/r².
-        # (M = −4√3·c₂⁰/r², J0 = −2√6·c₂²/r²: both −2·N·(ρ² coefficient)·c/r².)
-        k = -2.0 * float(normalisation(n, m)) * rho2_coefficient(n, m) * cj / r2
-        if m == 0:
-            M += k
-        elif m == 2:
-            J0 += k
-        else:
-            J45 += k
-    # J0 = −(C/2)cos 2α, J45 = −(C/2)sin 2α with C ≤ 0 (minus cylinder).
-    half = math.hypot(J0, J45)
-    cyl = -2.0 * half
-    sphere = M - cyl / 2.0
-    if half < 1e-12:
-        axis = 180.0
-    else:
-        axis = math.degrees(0.5 * math.atan2(J45, J0)) % 180.0
-        if axis <= 1e-9:
-            axis = 180.0
-    return {"M": float(M), "J0": float(J0), "J45": float(J45), "sphere": float(sphere),
-            "cylinder": float(cyl), "axis": float(axis)}
 
 
 @dataclass(frozen=True)
@@ -169,7 +114,7 @@ class Eye:
         ``pupil_mm`` (mm) and ``wavelength_nm`` (nm) say what a bare list was measured at and
         override what a self-describing file carries.
         """
-        from .aberrometer import read_coefficients
+        from vrr.wavefront.coefficients import read_coefficients
 
         rec = read_coefficients(path, eye_index=eye_index)
         pupil = pupil_mm if pupil_mm is not None else rec.pupil_mm
@@ -261,7 +206,7 @@ class Eye:
         (the ρ² curvature of all radial orders) over ``pupil_mm`` (default: measured pupil).
         """
         c, p = self._coeffs_at(pupil_mm)
-        return _refraction_from(c, p, paraxial)
+        return power_vector(c, p, paraxial)
 
     def rms_um(self, pupil_mm=None, *, min_order=1, drop_tilt=True) -> float:
         """RMS wavefront error, µm, over ``pupil_mm``: all but piston (and tilt by default)."""
@@ -320,18 +265,6 @@ class Eye:
         bf = 0.0 if self.is_aberration_free else self.best_focus_d(pupil_mm)
         return min(max(bf + 1.0 / f, 0.0), amplitude_d)
 
-    def psf(self, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=True,
-            keep_tilt=False, sce=False, view="isetbio", integrate=True, **kwargs):
-        """PSF of this eye (see :func:`vrr.psf.psf_from_coefficients`): pupil mm, wavelength nm,
-        pixel pitch arcmin, size pixels, defocus ΔD in D (scalar or array), LCA re the data
-        wavelength unless ``lca=False``, Stiles–Crawford apodisation with ``sce``."""
-        c = self.coefficients_for(pupil_mm, wavelength_nm=wavelength_nm, lca=lca,
-                                  keep_tilt=keep_tilt)
-        rho = sce_rho(wavelength_nm) if sce else None
-        return psf_from_coefficients(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
-                                     pixel_arcmin=pixel_arcmin, size=size, defocus_d=defocus_d,
-                                     sce_rho=rho, view=view, integrate=integrate, **kwargs)
-
     def summary(self, pupil_mm) -> dict:
         """What ``vrr eye --json`` prints: refraction, RMS, Strehl, best focus over ``pupil_mm``."""
         e = self.at_pupil(pupil_mm)
@@ -351,133 +284,3 @@ class Eye:
         }
 
 
-# ---- Strehl and through-focus search on arrays -------------------------------------------------
-
-@lru_cache(maxsize=8)
-def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
-    """Amplitude, wavefront (µm) and r² (mm²) on an n × n pupil grid (row 0 = +y), cached."""
-    c = np.frombuffer(coeff_key, dtype=float)
-    r = pupil_mm / 2.0
-    t = (np.arange(n_across) - (n_across - 1) / 2.0) / (n_across / 2.0)
-    X, Y = np.meshgrid(t, -t)
-    inside = X * X + Y * Y <= 1.0
-    amp = inside.astype(float)
-    if sce_rho is not None:
-        amp *= 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y) * r * r)
-    W = np.where(inside, wavefront_grid(c, t, -t), 0.0)
-    r2 = (X * X + Y * Y) * r * r * inside
-    for a in (amp, W, r2):
-        a.setflags(write=False)
-    return amp, W, r2
-
-
-def _samples_across(coefficients_um, pupil_mm, wavelength_nm, extra_defocus=0.0, cap=512):
-    from .psf import geometric_half_width_mrad
-
-    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=extra_defocus)
-    # phase step < π/2 between samples at the steepest point: dx < λ/(4 g)
-    need = 4.0 * g * pupil_mm / (wavelength_nm * 1e-3)
-    return int(min(cap, max(96, math.ceil(need))))
-
-
-def _peak(amp, phase_um, wavelength_nm, n, candidates=8):
-    """Peak of |DFT(pupil)|² normalised by (Σ amp)².
-
-    FFT on a 2× padded grid, then each of the ``candidates`` brightest coarse samples is refined by
-    small matrix DFTs zooming in four times (a speckled PSF has several near-equal maxima).
-    """
-    lam = wavelength_nm * 1e-3
-    U0 = amp * np.exp(-2j * np.pi * phase_um / lam)
-    pad = sfft.next_fast_len(2 * n)
-    F = sfft.fft2(U0, s=(pad, pad), workers=-1)
-    inten = (F.real**2 + F.imag**2).ravel()
-    top = np.argpartition(inten, -candidates)[-candidates:]
-    freqs = np.fft.fftfreq(pad)
-    idx = np.arange(n)
-    best = float(inten[top].max())
-    for k in top:
-        u, v = freqs[k // pad], freqs[k % pad]
-        here = inten[k]
-        step = 1.0 / pad
-        for _ in range(4):
-            off = np.linspace(-step, step, 9)
-            Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
-            Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
-            Z = np.abs(Er @ U0 @ Ec.T) ** 2
-            a, b = np.unravel_index(np.argmax(Z), Z.shape)
-            if Z[a, b] >= here:
-                here = Z[a, b]
-                u, v = u + off[a], v + off[b]
-            step /= 4.0
-        best = max(best, float(here))
-    return best / float(amp.sum()) ** 2
-
-
-def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
-                 _max_samples=512, _candidates=8):
-    """Strehl ratio of a pupil: max of the PSF over the aberration-free PSF's peak.
-
-    Parameters
-    ----------
-    coefficients_um : array_like
-        OSA coefficients over the pupil, µm (tilt is kept if present: it only moves the peak).
-    pupil_mm : float
-        Pupil diameter, mm.
-    wavelength_nm : float
-        Wavelength, nm.
-    defocus_d : float
-        Added defocus, D.
-    sce_rho : float, optional
-        Stiles–Crawford ρ, mm⁻² (both PSFs apodised alike).
-
-    Returns
-    -------
-    float
-        In (0, 1].
-    """
-    c = np.ascontiguousarray(coefficients_um, dtype=float)
-    n = _samples_across(c, pupil_mm, wavelength_nm, defocus_d, _max_samples)
-    amp, W, r2 = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n)
-    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n, _candidates))
-
-
-def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
-    """The defocus ΔD (D) that maximises the Strehl ratio of the pupil.
-
-    Scans ΔD around the second-order and paraxial refractions (widened by the defocus equivalent
-    of the higher-order RMS) in steps of half the depth of focus (λ/14 RMS, Maréchal) or finer than
-    1/150 of the range, with a coarse pupil sampling; then refines the best step with a bounded
-    Brent search at full sampling.
-    """
-    c = np.ascontiguousarray(coefficients_um, dtype=float)
-    return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
-
-
-@lru_cache(maxsize=64)
-def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
-    # cached: a simulation and its explanation ask for the same eye's best focus more than once
-    c = np.frombuffer(coeff_key, dtype=float)
-    if not np.any(c[3:] if c.size > 3 else c[:0]):
-        return 0.0
-    m2 = _refraction_from(c, pupil_mm, False)["M"]
-    mp = _refraction_from(c, pupil_mm, True)["M"]
-    r2 = (pupil_mm / 2.0) ** 2
-    n, _m = ansi_j_to_nm(np.arange(c.size))
-    hoa = float(np.sqrt(np.sum(c[np.atleast_1d(n) >= 3] ** 2)))
-    margin = max(0.75, 2.0 * 4.0 * math.sqrt(3.0) * hoa / r2)
-    lo = min(m2, mp) - margin
-    hi = max(m2, mp) + margin
-    dof = 4.0 * math.sqrt(3.0) * (wavelength_nm * 1e-3 / 14.0) / r2
-    step = max(min(0.05, 0.5 * dof), (hi - lo) / 150.0)
-    grid = np.arange(lo, hi + step / 2, step)
-
-    def s(d, cap):
-        return strehl_ratio(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm, defocus_d=d,
-                            sce_rho=sce_rho, _max_samples=cap, _candidates=3)
-
-    vals = np.array([s(d, 128) for d in grid])
-    i = int(np.argmax(vals))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = minimize_scalar(lambda d: -s(d, 256), bounds=(a, b), method="bounded",
-                          options={"xatol": 1e-4})
-    return float(res.x)

@@ -20,7 +20,7 @@ import argparse
 import json
 from pathlib import Path
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 __all__ = ["add_fit_command"]
 
@@ -65,10 +65,10 @@ def add_fit_command(sub, *, number, count):
 
 
 def _cmd_fit(args):
-    from ._files import check_output
-    from .aberrometer import write_eye
-    from .fit import fit, fit_listing
-    from .measurements import detect_kind, read_measurement, read_zemax_zernike
+    from vrr.files import check_output
+    from vrr.wavefront.coefficients import write_eye
+    from vrr.wavefront.fit import fit, fit_listing
+    from vrr.wavefront.measurements import detect_kind, read_measurement, read_zemax_zernike
 
     if args.force and not args.out:
         raise VrrInputError("--force applies to --out; give --out EYEFILE or leave --force out")
@@ -119,7 +119,7 @@ def _cmd_fit(args):
 
 
 def _text(result, args):
-    from .fit import COND_MAX, mode_labels
+    from vrr.wavefront.fit import COND_MAX, mode_labels
 
     unit = "µm" if result.residual_unit == "um" else "mrad"
     what = {"map": "wavefront map", "slopes": "slopes", "listing": "coefficient listing"}

@@ -5,12 +5,12 @@ eye forms is the average, over rays through many pupil points, of what each ray 
 through the pupil point (x, y) (mm, pupil axes of ARCHITECTURE.md) lands displaced by the
 wavefront slope ``∇W(x, y)`` (µm/mm = mrad), where W is the eye's own aberration plus the
 defocus of the object the ray comes from, ``ΔD = A − 1/z`` (D), plus, per wavelength, the
-chromatic defocus ``−R(λ)`` (:func:`vrr.chromatic.lca_defocus_d`)::
+chromatic defocus ``−R(λ)`` (:func:`vrr.optics.chromatic.lca_defocus_d`)::
 
     ∇W(x, y) = ∇W_eye(x, y) + (A − 1/z + ΔD_lca(λ))·(x, y)        [mrad]
 
 so for pure defocus the displacement is ``ΔD·(x, y)``: the parallax of a thin lens. For each ray
-every layer of a :class:`~vrr.layers.LayeredScene` is displaced by its own slope — in pixels,
+every layer of a :class:`~vrr.render.layers.LayeredScene` is displaced by its own slope — in pixels,
 ``slope·1e-3 / pixel_pitch_rad``, in the patient's view (+x slope towards column 0, +y towards
 row 0) — the displaced layers are composited near over far with their alpha, and the rays'
 images are averaged (Stiles–Crawford weights when enabled). Layers whose depth is a map (a tilted
@@ -34,8 +34,8 @@ Sampling
   not matter: k is taken as 1 and the channels share their rays.
 - Stiles–Crawford (``sce``): each ray is weighted by the intensity efficiency
   ``η = 10^(−ρ(λ)·r²)`` divided by its mean over the pupil at that wavelength (each wavelength's
-  PSF then has unit energy, as :mod:`vrr.psf`'s do); the weighted mean is normalised by the sum
-  of weights, so a white world stays white.
+  PSF then has unit energy, as :mod:`vrr.optics.psf`'s do); the weighted mean is normalised by the
+  sum of weights, so a white world stays white.
 
 Sub-pixel displacements: nearest pixel (default) or bilinear
 -----------------------------------------------------------
@@ -64,7 +64,7 @@ Speed: a 512² scene of three layers, 256 pupil points, one core-pair shared wit
 
 Plain RGB-D scenes
 ------------------
-A :class:`~vrr.scene.Scene` is rendered as one layer with a depth map. Across a depth
+A :class:`~vrr.render.scene.Scene` is rendered as one layer with a depth map. Across a depth
 discontinuity the fixed point has no solution (a hole: what lies behind is unknown) or two (a
 fold); the iteration stops after :data:`MAP_ITERATIONS` and the last iterate is shown, so near
 occlusion edges such a render is no ground truth — that is what layered scenes are for.
@@ -91,18 +91,20 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 
-from .chromatic import lca_defocus_d
-from .errors import VrrInputError
-from .eye import Eye
-from .layers import Layer, LayeredScene
-from .scene import Scene
-from .simulate import explain_eye, prepare_eye
-from .stiles_crawford import sce_rho
-from .zernike import wavefront
+from vrr.checks import callables, choice, count
+from vrr.checks import seed as check_seed
+from vrr.errors import VrrInputError
+from vrr.methods.common import check_optics
+from vrr.optics.camera import ThinLens
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.pupil import Rays, lens_rays
+from vrr.render.layers import Layer, LayeredScene
+from vrr.render.scene import Scene
 
 #: How each ray's displaced image is read off the scene's pixels (module notes).
 INTERPOLATIONS = {
@@ -138,109 +140,49 @@ def diffraction_defocus_d(pupil_mm, wavelength_nm=550.0) -> float:
     return diffraction_blur_mrad(pupil_mm, wavelength_nm) / float(pupil_mm)
 
 
-def pupil_samples(n, *, seed=0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Deterministic, well-spread points over the unit disc, and a third coordinate.
-
-    Parameters
-    ----------
-    n : int
-        Number of points, ≥ 1.
-    seed : int
-        0: the plain sunflower spiral; other values: the spiral rotated and its radial strata
-        shifted by a random offset (``numpy.random.default_rng(seed)``), and ξ shifted.
-
-    Returns
-    -------
-    x, y : ndarray, float64, shape (n,)
-        Normalised pupil coordinates (multiply by the pupil radius for mm), inside the unit disc,
-        each standing for an equal area.
-    xi : ndarray, float64, shape (n,)
-        A low-discrepancy coordinate in [0, 1) for a further dimension (wavelength).
-    """
-    n = _count(n, "n")
-    i = np.arange(n, dtype=np.float64)
-    if seed == 0:
-        shifts = (0.5, 0.0, 0.5)
-    else:
-        shifts = tuple(np.random.default_rng(seed).random(3))
-    r = np.sqrt((i + shifts[0]) / n)
-    theta = 2.0 * np.pi * np.mod(i / (_GOLDEN * _GOLDEN) + shifts[1], 1.0)
-    xi = np.mod(i * _SILVER + shifts[2], 1.0)
-    return r * np.cos(theta), r * np.sin(theta), xi
-
-
-def _count(value, name) -> int:
-    try:
-        v = int(value)
-        ok = v == value and v >= 1
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise VrrInputError(f"`{name}` must be a whole number ≥ 1; got {value!r}")
-    return v
-
-
-@dataclass
-class _Rays:
-    """Ray bundles: pupil point (mm), depth-independent slope (mrad), defocus and weights."""
-
-    ux: np.ndarray   # (n,) pupil x, mm (the coefficient of ΔD in the x slope)
-    uy: np.ndarray   # (n,) pupil y, mm
-    gx: np.ndarray   # (n,) slope independent of depth (the eye's aberrations), mrad
-    gy: np.ndarray
-    defocus: np.ndarray  # (n, C) A + chromatic defocus of each channel's ray, D
-    weight: np.ndarray   # (n, C) each channel's weight of each ray
-
-
 def _as_layered(layers, explain) -> LayeredScene:
     if isinstance(layers, LayeredScene):
         return layers
     if isinstance(layers, Scene):
         line = ("scene: a plain RGB-D image, rendered as one layer (its visible surface): nothing "
                 "lies behind its occlusion edges, so they are no better than the input there; "
-                "build a vrr.layers.LayeredScene for a true reference")
+                "build a vrr.render.layers.LayeredScene for a true reference")
         warnings.warn(line, SingleLayerWarning, stacklevel=3)
         if explain is not None:
             explain(line)
         return LayeredScene.from_scene(layers)
     if isinstance(layers, Layer):
-        raise VrrInputError("`layers` must be a LayeredScene (vrr.layers.layered_scene) or a "
+        raise VrrInputError("`layers` must be a LayeredScene (vrr.layered_scene) or a "
                             "Scene; got a single Layer without a pixel pitch")
-    raise VrrInputError(f"`layers` must be a vrr.layers.LayeredScene or a vrr.scene.Scene; got "
+    raise VrrInputError(f"`layers` must be a vrr.LayeredScene or a vrr.Scene; got "
                         f"{type(layers).__name__}")
 
 
 def _check_common(interpolation, progress, explain, seed):
-    if interpolation not in INTERPOLATIONS:
-        raise VrrInputError(f"`interpolation` must be one of "
-                            f"{', '.join(repr(k) for k in INTERPOLATIONS)}; got {interpolation!r}")
-    for name, fn in (("progress", progress), ("explain", explain)):
-        if fn is not None and not callable(fn):
-            raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise VrrInputError(f"`seed` must be a whole number ≥ 0; got {seed!r}")
+    choice(interpolation, "interpolation", INTERPOLATIONS)
+    callables(progress=progress, explain=explain)
+    check_seed(seed)
 
 
 def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
                      accommodation_d=None, age_years=None, accommodation_max_d=None,
                      n_pupil=256, n_wavelengths=1, monochromatic_nm=None, lca=True,
                      keep_tilt=False, correct=False, sce=False, interpolation="nearest", seed=0,
-                     explain: Callable | None = None, progress: Callable | None = None,
-                     return_state=False):
+                     explain: Callable | None = None, progress: Callable | None = None):
     """The layered scene as ``eye`` sees it, by accumulation over the pupil (geometric optics).
 
     Parameters
     ----------
-    layers : vrr.layers.LayeredScene or vrr.scene.Scene
+    layers : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
         The scene. A plain RGB-D ``Scene`` is rendered as its one visible layer (a
         :class:`SingleLayerWarning` and an ``explain`` line say so).
-    eye : vrr.eye.Eye, optional
+    eye : vrr.optics.eye.Eye, optional
         The measured eye; default an aberration-free eye (data at 555 nm).
     pupil_mm : float
         Pupil diameter, mm (≤ the measured pupil).
     focus_m, accommodation_d, age_years, accommodation_max_d
-        The eye's accommodation A (D), exactly as :func:`vrr.simulate.simulate` sets it
-        (:func:`vrr.simulate.eye_state`): fixating ``focus_m`` metres (``inf`` allowed), or A
+        The eye's accommodation A (D), exactly as :func:`vrr.methods.slices.simulate` sets it
+        (:func:`vrr.methods.slices.eye_state`): fixating ``focus_m`` metres (``inf`` allowed), or A
         given in diopters; the amplitude from an age (years) or given (D).
     n_pupil : int
         Pupil points (module notes), ≥ 1. The error falls about as ``n_pupil^(−0.8)``
@@ -265,14 +207,11 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
         0: the plain spiral; > 0: a randomised replica (module notes).
     explain, progress : callable, optional
         ``explain(line)`` receives the set-up; ``progress(done, total)`` after each ray bundle.
-    return_state : bool
-        Also return the :class:`vrr.simulate.EyeState`.
 
     Returns
     -------
     ndarray, float32, shape (H, W, C)
-        Linear light, in the unit of the layers' colour; with ``return_state``,
-        ``(image, state)``.
+        Linear light, in the unit of the layers' colour.
 
     Raises
     ------
@@ -281,54 +220,30 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
     """
     _check_common(interpolation, progress, explain, seed)
     stack = _as_layered(layers, explain)
-    n_pupil = _count(n_pupil, "n_pupil")
-    k = _count(n_wavelengths, "n_wavelengths")
+    n_pupil = count(n_pupil, "n_pupil")
+    k = count(n_wavelengths, "n_wavelengths")
     channels = stack.channels
-    eye, state, light = prepare_eye(
-        eye, pupil_mm=pupil_mm, channels=channels, focus_m=focus_m,
-        accommodation_d=accommodation_d, age_years=age_years,
-        accommodation_max_d=accommodation_max_d, monochromatic_nm=monochromatic_nm, lca=lca,
-        keep_tilt=keep_tilt, correct=correct, sce=sce)
-    p, a, wl, notes = state.pupil_mm, state.accommodation_d, light.wavelengths_nm, state.notes
-    weights = np.broadcast_to(light.weights, (channels, wl.size)) if light.shared else light.weights
+    optics = EyeOptics(eye, pupil_mm=pupil_mm, focus_m=focus_m, accommodation_d=accommodation_d,
+                       age_years=age_years, accommodation_max_d=accommodation_max_d,
+                       monochromatic_nm=monochromatic_nm, lca=lca, keep_tilt=keep_tilt,
+                       correct=correct, sce=sce)
+    state, light = optics.light(channels)
+    eye, p, a, wl = optics.eye, state.pupil_mm, state.accommodation_d, light.wavelengths_nm
+    notes = state.notes = list(state.notes)
     if sce:
         notes.append("Stiles–Crawford as ray weights 10^(−ρr²)")
     if k > 1 and (wl.size == 1 or not (lca or sce)):
         k = 1  # every wavelength would trace the same rays
         notes.append("wavelengths: one per pupil point (without LCA and Stiles–Crawford the "
                      "wavelength changes nothing)")
+    rays = optics.rays(n_pupil, channels=channels, seed=seed, n_wavelengths=k)
+    rays = replace(rays, defocus_d=a + rays.defocus_d)  # the focus, then each ray's chromatic
 
-    x, y, xi = pupil_samples(n_pupil, seed=seed)
-    radius = p / 2.0
-    c = eye.coefficients_for(p, wavelength_nm=eye.wavelength_nm, lca=False,
-                             keep_tilt=keep_tilt)
-    _, dwx, dwy = wavefront(c, x, y, derivatives=True)
-    # Rays s = i·k + j: pupil point i, wavelength stratum j.
-    rep = np.repeat
-    u = (np.arange(k)[None, :] + xi[:, None]).ravel() / k
-    cdf = np.cumsum(weights, axis=1)
-    cdf /= cdf[:, -1:]
-    idx = np.stack([np.minimum(np.searchsorted(cdf[ch], u, side="right"), wl.size - 1)
-                    for ch in range(channels)], axis=1)
-    lam = wl[idx]  # (n, C), nm
-    chroma = lca_defocus_d(lam, eye.wavelength_nm) if lca else np.zeros_like(lam)
-    ux, uy = rep(x, k) * radius, rep(y, k) * radius
-    if sce:
-        rho = np.asarray(sce_rho(lam))
-        r2 = (ux * ux + uy * uy)[:, None]
-        big = rho * radius * radius * math.log(10.0)
-        mean = -np.expm1(-big) / big  # mean of 10^(−ρr²) over the disc
-        weight = 10.0 ** (-rho * r2) / mean
-    else:
-        weight = np.ones_like(lam)
-    rays = _Rays(ux, uy, rep(dwx, k) / radius, rep(dwy, k) / radius, a + chroma, weight)
-
-    explain_eye(explain, eye, state)
+    optics.explain(explain, channels=channels)
     if explain is not None:
         _explain_sampling(explain, stack, n_pupil, k, seed, interpolation, p,
                           eye.wavelength_nm)
-    image = _accumulate(stack, rays, interpolation=interpolation, progress=progress)
-    return (image, state) if return_state else image
+    return _accumulate(stack, rays, interpolation=interpolation, progress=progress)
 
 
 def thin_lens(layers, *, aperture_mm, focus_m, n_pupil=256, interpolation="nearest", seed=0,
@@ -344,7 +259,7 @@ def thin_lens(layers, *, aperture_mm, focus_m, n_pupil=256, interpolation="neare
 
     Parameters
     ----------
-    layers : vrr.layers.LayeredScene or vrr.scene.Scene
+    layers : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
         The scene (a plain Scene as one layer, with a warning).
     aperture_mm : float
         Aperture diameter, mm, > 0.
@@ -370,17 +285,64 @@ def thin_lens(layers, *, aperture_mm, focus_m, n_pupil=256, interpolation="neare
     if not f > 0:
         raise VrrInputError(f"`focus_m` must be a positive distance in metres or inf; got "
                             f"{focus_m!r}")
-    n = _count(n_pupil, "n_pupil")
-    x, y, _ = pupil_samples(n, seed=seed)
+    n = count(n_pupil, "n_pupil")
     focus_d = 0.0 if math.isinf(f) else 1.0 / f
-    zeros = np.zeros(n)
-    channels = stack.channels
-    rays = _Rays(x * ap / 2.0, y * ap / 2.0, zeros, zeros, np.full((n, channels), focus_d),
-                 np.ones((n, channels)))
+    rays = lens_rays(n, aperture_mm=ap, channels=stack.channels, seed=seed)
+    rays = replace(rays, defocus_d=rays.defocus_d + focus_d)
     if explain is not None:
         explain(f"thin lens: aperture {ap:g} mm, focused at {f:g} m ({focus_d:.4g} D)")
         _explain_sampling(explain, stack, n, 1, seed, interpolation, ap, 550.0)
     return _accumulate(stack, rays, interpolation=interpolation, progress=progress)
+
+
+def reference(scene, optics, *, n_pupil: int = 256, interpolation: str = "nearest",
+              seed: int = 0, explain: Callable | None = None,
+              progress: Callable | None = None) -> np.ndarray:
+    """The ground truth: accumulation over the lens (geometric optics, :func:`render_reference`).
+
+    A :class:`~vrr.optics.camera.ThinLens` goes to :func:`thin_lens`, an
+    :class:`~vrr.optics.eye_optics.EyeOptics` to :func:`render_reference` with the same eye,
+    pupil, accommodation and options. Rays carry no diffraction: a thin lens's 'disc' IDF is
+    what they trace, and for 'airy' they are its geometric limit (as for an eye, see
+    :func:`render_reference`); a 'gaussian' IDF has no ray model and is refused.
+
+    Parameters
+    ----------
+    scene : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
+        Layers for a true reference; a plain Scene is rendered as its one visible layer (with
+        :class:`SingleLayerWarning`).
+    optics : vrr.optics.camera.Optics
+    n_pupil, interpolation, seed, explain, progress
+        As for :func:`render_reference`.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+    """
+    check_optics(optics)
+    if not isinstance(scene, Scene | LayeredScene):
+        raise VrrInputError(f"`scene` must be a vrr.Scene or a vrr.LayeredScene; "
+                            f"got {type(scene).__name__}")
+    if isinstance(optics, ThinLens):
+        if optics.idf == "gaussian":
+            raise VrrInputError("`idf` 'gaussian' has no ray model: the reference traces the "
+                                "geometric lens (IDF 'disc'); use ThinLens(idf='disc') or "
+                                "'airy' for the reference")
+        if explain is not None:
+            explain(optics.describe())
+        return thin_lens(scene, aperture_mm=optics.aperture_mm, focus_m=optics.focus_m,
+                         n_pupil=n_pupil, interpolation=interpolation, seed=seed,
+                         explain=explain, progress=progress)
+    if isinstance(optics, EyeOptics):
+        o = optics
+        return render_reference(scene, o.source_eye, pupil_mm=o.state.pupil_mm,
+                                accommodation_d=o.accommodation_d,
+                                monochromatic_nm=o.monochromatic_nm, lca=o.lca,
+                                keep_tilt=o.keep_tilt, correct=o.correct, sce=o.sce,
+                                n_pupil=n_pupil, interpolation=interpolation, seed=seed,
+                                explain=explain, progress=progress)
+    raise VrrInputError(f"`optics` {type(optics).__name__} has no reference renderer; use a "
+                        f"ThinLens or an EyeOptics")
 
 
 def _explain_sampling(explain, stack, n, k, seed, interpolation, pupil_mm, wavelength_nm):
@@ -406,10 +368,10 @@ def _explain_sampling(explain, stack, n, k, seed, interpolation, pupil_mm, wavel
 class _FlatLayer:
     """A fronto-parallel layer: premultiplied planes padded by edge replication, read by slicing."""
 
-    def __init__(self, layer: Layer, rays: _Rays, k: float, bilinear: bool):
+    def __init__(self, layer: Layer, rays: Rays, k: float, bilinear: bool):
         h, w = layer.shape
         self.vergence = float(layer.vergence_d)
-        off = rays.defocus - self.vergence
+        off = rays.defocus_d - self.vergence
         reach_r = np.abs(k * (rays.gy[:, None] + off * rays.uy[:, None])).max()
         reach_c = np.abs(k * (rays.gx[:, None] + off * rays.ux[:, None])).max()
         # |offset| beyond the frame reads only edge pixels, as an offset of the frame size does.
@@ -564,7 +526,7 @@ class _MapLayer:
         return read(self.alpha), [read(self.planes[ch]) for ch in chans]
 
 
-def _accumulate(stack: LayeredScene, rays: _Rays, *, interpolation: str,
+def _accumulate(stack: LayeredScene, rays: Rays, *, interpolation: str,
                 progress: Callable | None) -> np.ndarray:
     """Average over rays of the layers displaced by each ray and composited near over far."""
     h, w, channels = stack.height, stack.width, stack.channels
@@ -580,7 +542,7 @@ def _accumulate(stack: LayeredScene, rays: _Rays, *, interpolation: str,
     for s in range(n):
         groups: dict[float, list[int]] = {}
         for ch in range(channels):
-            groups.setdefault(float(rays.defocus[s, ch]), []).append(ch)
+            groups.setdefault(float(rays.defocus_d[s, ch]), []).append(ch)
         for defocus, chans in groups.items():
             colour = through = None
             for li, layer in enumerate(prepared):
@@ -605,5 +567,5 @@ def _accumulate(stack: LayeredScene, rays: _Rays, *, interpolation: str,
     return np.ascontiguousarray(np.moveaxis(acc, 0, -1), dtype=np.float32)
 
 
-__all__ = ["render_reference", "thin_lens", "pupil_samples", "diffraction_blur_mrad",
+__all__ = ["reference", "render_reference", "thin_lens", "diffraction_blur_mrad",
            "diffraction_defocus_d", "SingleLayerWarning", "INTERPOLATIONS"]

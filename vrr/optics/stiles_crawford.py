@@ -11,7 +11,7 @@ References
 - Stiles, W. S., Crawford, B. H. (1933). Proc. R. Soc. Lond. B 112, 428–450.
 - Berendschot, T. T. J. M., van de Kraats, J., van Norren, D. (2001). Wavelength dependence of the
   Stiles–Crawford effect explained by perception of backscattered light from the choroid.
-  JOSA A 18, 1445–1451 (table via ISETBio, ``vrr/data/berendschot2001_sce_rho.tsv``).
+  JOSA A 18, 1445–1451 (table via ISETBio, ``vrr/optics/data/berendschot2001_sce_rho.tsv``).
 """
 
 from __future__ import annotations
@@ -63,3 +63,15 @@ def sce_amplitude(r_mm, rho_per_mm2):
     """
     r = np.asarray(r_mm, dtype=float)
     return 10.0 ** (-0.5 * rho_per_mm2 * r * r)
+
+
+def sce_mean(rho_per_mm2, pupil_mm):
+    """Mean of the efficiency 10^(−ρr²) over a pupil of diameter ``pupil_mm`` (mm).
+
+    ``(1 − 10^(−ρR²)) / (ρR²·ln 10)``, R the radius; ρ in mm⁻² (any shape). Dividing a ray's
+    weight by it keeps each wavelength's energy at 1, as the PSFs do.
+    """
+    radius = float(pupil_mm) / 2.0
+    big = np.asarray(rho_per_mm2, dtype=float) * radius * radius * np.log(10.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(big > 0, -np.expm1(-big) / np.where(big > 0, big, 1.0), 1.0)

@@ -4,25 +4,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import VrrInputError, check_number
-from ..layers import LayeredScene
-from ..optics import Optics
-from ..scene import Scene
+from vrr.checks import number as check_number
+from vrr.errors import VrrInputError
+from vrr.optics.camera import Optics
+from vrr.render.layers import LayeredScene
+from vrr.render.scene import Scene
 
 
 def visible_scene(scene) -> Scene:
-    """The RGB-D :class:`~vrr.scene.Scene` a fast method renders (a layered scene, flattened)."""
+    """The RGB-D :class:`~vrr.render.scene.Scene` an image method renders (layers flattened)."""
     if isinstance(scene, Scene):
         return scene
     if isinstance(scene, LayeredScene):
         return scene.flatten()
-    raise VrrInputError(f"`scene` must be a vrr.scene.Scene or a vrr.layers.LayeredScene; got "
+    raise VrrInputError(f"`scene` must be a vrr.Scene or a vrr.LayeredScene; got "
                         f"{type(scene).__name__}")
 
 
 def check_optics(optics) -> Optics:
     if not isinstance(optics, Optics):
-        raise VrrInputError(f"`optics` must be a vrr.optics.Optics (ThinLens or EyeOptics); got "
+        raise VrrInputError(f"`optics` must be optics (vrr.ThinLens or vrr.EyeOptics); got "
                             f"{type(optics).__name__}")
     return optics
 

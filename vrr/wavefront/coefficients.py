@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import atomic_write
-from .errors import VrrInputError
-from .zernike import n_modes, noll_to_ansi_j, order_of
+from vrr.errors import VrrInputError
+from vrr.files import atomic_write
+from vrr.wavefront.zernike import n_modes, noll_to_ansi_j, order_of
 
 FORMAT = "vrr-eye"
 VERSION = 1

@@ -3,8 +3,8 @@
 A :class:`LayeredScene` holds what an RGB-D image cannot: every layer in full, including the parts
 hidden behind nearer ones, so a renderer that looks past an occluder's edge (a large pupil sees
 around it) finds what is really there. It is the input of the ground-truth reference renderer
-(:mod:`vrr.reference`); :meth:`LayeredScene.flatten` turns it into the visible RGB-D
-:class:`~vrr.scene.Scene` that every fast method takes, so both can render the same scene.
+(:mod:`vrr.methods.reference`); :meth:`LayeredScene.flatten` turns it into the visible RGB-D
+:class:`~vrr.render.scene.Scene` that every fast method takes, so both can render the same scene.
 
 Conventions
 -----------
@@ -16,7 +16,7 @@ Conventions
 - Layers go near to far: wherever two layers are both present (alpha > 0) the earlier one is not
   farther (checked). Compositing is "over" in that order; whatever no layer covers is black (no
   light), so give a farthest layer that is opaque everywhere for a closed world.
-- The pixel pitch is radians per pixel at the centre, as for :class:`~vrr.scene.Scene`.
+- The pixel pitch is radians per pixel at the centre, as for :class:`~vrr.render.scene.Scene`.
 
 Builders: :func:`texture` (scikit-image's pictures, resized and decoded to linear light),
 :func:`plane`, :func:`tilted_plane`, :func:`occluder`, :func:`bar`, :func:`layered_scene`.
@@ -38,9 +38,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import color
-from .errors import VrrInputError, check_number
-from .scene import Scene, _check_colour, _pitch_from_fov
+from vrr import color
+from vrr.checks import number as check_number
+from vrr.errors import VrrInputError
+from vrr.render.scene import Scene, check_colour, pitch_from_fov
 
 #: Value of the ``format`` entry of a saved layered scene.
 FILE_FORMAT = "vrr-layers-1"
@@ -89,7 +90,7 @@ class Layer:
         if rgb.ndim != 3 or rgb.shape[2] not in (1, 3):
             raise VrrInputError(f"{self._label()}`rgb` must be H×W×3 or H×W×1; got shape "
                                 f"{rgb.shape}")
-        _check_colour(rgb, f"{self._label()}`rgb`")
+        check_colour(rgb, f"{self._label()}`rgb`")
         self.rgb = np.ascontiguousarray(rgb, dtype=np.float32)
         shape = rgb.shape[:2]
         alpha = np.asarray(self.alpha)
@@ -185,7 +186,7 @@ class LayeredScene:
             raise VrrInputError("`layers` must hold at least one Layer; got none")
         for i, layer in enumerate(layers):
             if not isinstance(layer, Layer):
-                raise VrrInputError(f"`layers[{i}]` must be a vrr.layers.Layer; got "
+                raise VrrInputError(f"`layers[{i}]` must be a vrr.render.layers.Layer; got "
                                     f"{type(layer).__name__}")
         shape, channels = layers[0].shape, layers[0].channels
         for i, layer in enumerate(layers[1:], start=1):
@@ -220,12 +221,12 @@ class LayeredScene:
 
     @classmethod
     def from_scene(cls, scene: Scene) -> LayeredScene:
-        """The visible surface of an RGB-D :class:`~vrr.scene.Scene` as one opaque layer.
+        """The visible surface of an RGB-D :class:`~vrr.render.scene.Scene` as one opaque layer.
 
         Nothing lies behind it: where a blurred edge would reveal a hidden part, there is none.
         """
         if not isinstance(scene, Scene):
-            raise VrrInputError(f"`scene` must be a vrr.scene.Scene; got {type(scene).__name__}")
+            raise VrrInputError(f"`scene` must be a vrr.Scene; got {type(scene).__name__}")
         layer = Layer(scene.rgb, 1.0, scene.depth_m, name="visible surface")
         return cls((layer,), scene.pixel_pitch_rad, encoding=scene.encoding, name=scene.name)
 
@@ -272,7 +273,7 @@ class LayeredScene:
         force : bool
             Replace an existing file.
         """
-        from ._files import atomic_write
+        from vrr.files import atomic_write
 
         path = Path(path)
         if path.suffix.lower() != ".npz":
@@ -519,7 +520,7 @@ def layered_scene(layers, *, fov_deg: float | None = None, pixel_pitch_rad: floa
     if pixel_pitch_rad is None:
         if not layers or not isinstance(layers[0], Layer):
             raise VrrInputError("`layers` must hold at least one Layer")
-        pixel_pitch_rad = _pitch_from_fov(fov_deg, layers[0].shape[1], "`fov_deg`")
+        pixel_pitch_rad = pitch_from_fov(fov_deg, layers[0].shape[1], "`fov_deg`")
     return LayeredScene(layers, pixel_pitch_rad, encoding=encoding, name=name)
 
 

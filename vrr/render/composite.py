@@ -1,158 +1,36 @@
-"""Occlusion-aware compositing of blurred depth slices: blurring by discrete depth, without halos.
+"""Occlusion-aware compositing of blurred depth slices: Barsky et al.'s blurring by discrete depth.
 
-This is Barsky et al.'s *blurring by discrete depth* (Barsky, Horn, Klein, Pang & Yu 2003, §4):
-cut the scene into slices 1/8 D apart (:mod:`vrr.slicing`), blur each slice with its own kernel by
-FFT (:mod:`vrr.blur`) and combine the slices. Adding the blurred slices (what Potmesil and
-Chakravarty's per-pixel filtering amounts to) lets blurred background bleed over in-focus occluders
-(the bright halo of the survey's Figure 4) and leaves holes behind blurred occluders; compositing
-every slice over the ones behind it ("over", front to back) fixes occlusion but makes a continuous
-surface occlude itself. Both defects are avoided here as follows.
+Each slice k is a premultiplied layer (colour α_k·c, weight α_k: the pixels' interpolation
+weights, filled in where the slice is hidden), blurred by its kernel B_k; slices more than
+``occlusion_gap_d`` apart occlude (visibility V_k = 1 − min(1, O_k), O_k their occluders' blurred
+coverage), closer ones blend, and the image is the normalised sum
+``R = Σ_k V_k·B_k(α_k·c) / Σ_k V_k·B_k(α_k)``: no halos at in-focus occluders, no seams between
+slices, a uniform world stays uniform. The strips of each slice are blurred by
+:mod:`vrr.render.strips`. Why this formulation, its measured trade-offs (the occlusion gap, the
+fill of hidden parts, borders, memory): docs/compositing.md.
 
-Depth order
-    Far to near is descending ΔD: with ΔD = A − 1/z (accommodation A, distance z), ΔD grows with
-    distance. ``depth_order="ascending"`` serves a map of the opposite sign (1/z − A). Within one
-    render the mapping from ΔD to distance must be monotonic, which it is for one eye state.
-
-Layers
-    Slice k is a premultiplied layer: colour ``α_k·c`` and weight ``α_k``, with α_k the pixels'
-    interpolation weights (Σ_k α_k = 1 per pixel), filled in where the slice is hidden (below).
-    Each is blurred with the slice's kernel (``B_k``, per colour channel or one for all with
-    ``shared_kernel``).
-
-Occlusion only across a depth gap
-    A slice occludes a farther one only when they are more than ``occlusion_gap_d`` apart (and
-    never when they are neighbours, which share pixels: the gap used is at least ``step_d``). The
-    visibility of slice k is ``V_k = 1 − min(1, O_k)``, where O_k, the blurred coverage of its
-    occluders (slices nearer than k by more than the gap), is the larger of
-    ``Σ_j B_j(α_j)`` (their weights, which partition each pixel) and ``max_j B_j(ω_j)`` (their
-    occluding coverages ω_j, below); the image is the normalised sum
-
-    ``R = Σ_k V_k·B_k(α_k·c) / Σ_k V_k·B_k(α_k)``.
-
-    Within the gap this is a normalised scatter (each pixel spread by its own, interpolated,
-    kernel), the right image of a continuous surface, which does not occlude itself; across the
-    gap it is "over" (an in-focus occluder has V = 0 behind it, a blurred one lets ``1 − B(α)``
-    of what is behind through). The normalisation makes a uniform scene stay uniform whatever
-    its depths, and with non-negative kernels every output pixel is a convex combination of input
-    colours: nothing brighter or darker than the scene appears (the result is clipped to each
-    channel's input range, which removes only FFT round-off). A pixel split between two slices
-    (0.3/0.7) is never a seam: both parts blend back to its colour.
-
-    Why not the textbook "over" with conditional coverage (``a_k = α_k/Σ_{j at or farther} α_j``)?
-    It also removes the 0.3/0.7 seam, but on a receding textured surface every slice boundary is
-    treated as an occluding edge, and thin slices of a steep surface each cover their farther
-    neighbours: the result drifts towards the near side's colours and does not converge as the
-    step shrinks. Against a normalised-scatter reference (a sine texture of amplitude 0.4 on a
-    ramp from −1.5 to +1.5 D over 160 px, Gaussian blur σ = 0.3 + 5·|ΔD| px) its largest error was
-    0.14 at 1/8 D steps and 0.25 at 1/32 D; this formulation's is 0.016 and 0.022 with the 0.25 D
-    gap, 0.002 with 0.5 D (tests/test_composite.py checks the 1/8 D, 0.25 D case).
-
-    The gap is a trade: a real occluding edge whose depth jump is no more than the gap is
-    blended, not occluded (a bright halo as wide as the blur difference across the jump, e.g.
-    about 1.3 px of σ for 0.25 D at 5 px/D); a steep continuous surface whose slices lie more
-    than the gap apart within one blur radius occludes itself slightly (the same test from −4 to
-    +4 D over 160 px: 0.079 with 0.25 D, 0.039 with 0.5 D, 0.018 with 1 D). Against the
-    reference renderer (docs/accuracy.md) a 0.5 D gap gains on the study's steep surfaces
-    (mean 43.05 → 44.57 dB) but costs 1.7–1.9 dB at an occluding edge 0.375 D deep, which it
-    blends: the default stays 0.25 D.
-
-Hidden parts of a layer
-    Where a pixel's farthest slice is nearer than slice k by more than the gap, slice k is hidden
-    there and its colour and weight are unknown; yet a blurred occluder in front shows what is
-    behind its edges, and the layer's own blur spreads it (an in-focus occluder hides nothing of
-    a blurred background near its edge). They are reconstructed by nearest-valid fill
-    (``distance_transform_edt(..., return_indices=True)``): each hidden pixel takes the
-    premultiplied colour and weight of the nearest pixel where the slice is not hidden (a pixel
-    where something farther shows passes on weight 0, so a layer continues behind occluders but
-    not past a visible background). A filled part occludes in turn (``B_j`` of the filled
-    weight), so a layer continued behind a blurred occluder also hides what lies farther behind.
-
-    The occluding coverage ω_j is the filled weight, raised to 1 on the pixels whose defocus is
-    nearest slice j (weight ≥ 0.5: what lies behind a pixel is not seen through it, and its own
-    slice's kernel is the closer one) and continued (1 or 0, from the nearest pixel at slice j's
-    depth or farther) behind the nearer slices within the gap of j.
-    Without it a blurred bump on an in-focus surface, both within the gap, would open a seam
-    along the bump's edge: the two blurred weights there sum to less than 1, and a far background
-    would show through a surface that is opaque as a whole. It enters through a maximum, not the
-    sum, so a continuous surface does not count the continuation on top of its own slices.
-
-    The fill covers the layer's *working box*: its bounding box grown by its own blur radius plus
-    the largest among the nearer slices that come that close, as far as hidden content can show;
-    nearest pixels are sought in a box grown once more, so that the working box's edge does not
-    decide them. The result equals that of frame-sized boxes (within 5·10⁻⁷ over 120 random
-    scenes of rectangles drawn far to near), except where a slice shows only through a hole in a
-    nearer surface: frame-sized boxes would continue it there from its pixels far away, these do
-    not and let what is seen through the hole fill in. The farthest layer is no exception: it
-    need not cover the frame as in plain "over" compositing, because the normalisation never
-    needs a background where no blur reveals one (every pixel's own slices weigh in), and a
-    frame-sized farthest layer would cost a full-frame FFT and fill for what may be a small patch
-    of sky.
-
-Borders
-    The frame is extended by replicating its edge pixels (``np.pad(mode="edge")``), layer by layer:
-    a layer whose working box touches the frame edge is edge-padded by the kernel's half-width
-    there; elsewhere it is zero outside its working box. A single plane therefore equals the
-    edge-padded convolution of the image with its kernel. Each blur is computed over the working
-    box plus the kernel's half-width, where it spills, never over the whole frame unless the box
-    is the frame.
-
-Kernels
-    ``kernel_for`` is asked once per active slice (``shared_kernel``) or once per slice and
-    channel, never for an empty slice. Each kernel is cropped to the smallest centred odd square
-    holding ``crop_energy`` of its energy and renormalised to sum 1 (:func:`vrr.blur.crop_kernel`),
-    so the energy of the cut tails is spread over the kept kernel and brightness is preserved; a
-    kernel that crops to 1×1 is no blur and costs no FFT. Each channel's kernel blurs its colour,
-    the weight and (for a slice that occludes) the occluding excess ω − α, whose blur added to the
-    weight's is the blurred occluding coverage: 1 + (2 or 3)·C transforms of a strip, of which the
-    colour-only floor has 2·C. One shared kernel (the channels' mean) for ω was tried and
-    rejected: near an in-focus occluder split between two slices it spread the excess as wide as
-    the widest channel's blur and cost 0.6 dB on the accuracy study's sharp-occluder scene.
-
-Strips and threads
-    A slice's blur is computed in strips of rows of its (edge-padded) planes: each strip is
-    blurred on its own, zero outside, and the strips' outputs, which overlap by the kernel's
-    half-width, are added (overlap-add; linearity makes the sum the slice's blur, equal to one
-    transform of the whole to float32 round-off). Strips hold about :data:`STRIP_GRID_PX` grid
-    pixels, so a large slice splits into several and a thin one is one strip. They are the units
-    of work: with ``workers`` = −1 (or n > 1) the strips, and the fills of the next slice's hidden
-    parts, run on all cores, one thread per FFT, while the main thread composites them in depth
-    order. Strips depend on the slice alone, so the result is bit-identical for any number of
-    threads.
-
-Memory
-    The render holds H×W×C sums and weights (float32), occluder coverages and occluding coverages
-    (uint16 steps of 1/65535: they only decide visibility, through min(1, ·), so they are summed
-    with saturation and kept to within 7.6·10⁻⁶, with 0 and 1 exact: a slice's own are summed
-    over its strips in float32 and each row rounded once, when no later strip reaches it), the
-    farness map (int16) and the slice plan (6 bytes per pixel); per slice, its planes over the
-    working box (C + 1 or C + 2 float32) and, per strip in flight, a few of the strip's FFT grids
-    and its blurred planes (the strips in flight are bounded to about one RGB frame, or one strip
-    per thread where strips are larger: fewer would leave cores idle); and the
-    blurred coverages of the slices within the gap of the current one. ``max_memory_bytes``
-    bounds one slice's planes plus one strip's FFT buffers: strips are made thinner to fit it,
-    and a slice whose planes alone do not fit is refused with :class:`vrr.errors.VrrInputError`
-    before any blurring starts (tile the frame instead: :func:`vrr.simulate.render_tiled`).
-    benchmarks/simulate.py measures the peak: 4.7–5.8× the RGB-D scene's float32 size at 1 MP,
-    5.2× at 24 MP.
+References
+----------
+- Barsky, B. A., Horn, D. R., Klein, S. A., Pang, J. A., Yu, M. (2003). Camera models and optical
+  systems used in computer graphics: part II, image-based techniques. ICCSA 2003, LNCS 2669, §4.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import threading
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
 from scipy.ndimage import distance_transform_edt
 
-from . import blur
-from .errors import VrrInputError
-from .slicing import DEPTH_ORDERS, Slice, plan_slices
+from vrr.errors import VrrInputError
+from vrr.render import blur
+from vrr.render.slicing import DEPTH_ORDERS, Slice, plan_slices
+from vrr.render.strips import StripScheduler, thread_count
 
 #: The most a callback's kernel sum may differ from 1 (a PSF renormalised in float32 is well
 #: within it; anything more is a kernel that was not normalised).
@@ -204,8 +82,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     step_d : float
         Slice spacing, diopters.
     depth_order : str
-        How ΔD maps to distance, a key of :data:`vrr.slicing.DEPTH_ORDERS` ("descending": larger
-        ΔD is farther).
+        How ΔD maps to distance, a key of :data:`vrr.render.slicing.DEPTH_ORDERS` ("descending":
+        larger ΔD is farther).
     occlusion_gap_d : float
         Depth difference, diopters (≥ 0), beyond which a nearer slice occludes a farther one;
         slices closer in depth blend as one continuous surface. At least ``step_d`` is used
@@ -255,7 +133,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     if depth_order not in DEPTH_ORDERS:
         raise VrrInputError(f"`depth_order` must be one of "
                             f"{', '.join(repr(k) for k in DEPTH_ORDERS)}; got {depth_order!r}")
-    _threads(workers, 1)  # checks `workers` before any kernel is asked for
+    thread_count(workers, 1)  # checks `workers` before any kernel is asked for
 
     plan = plan_slices(defocus, step_d=step_d)
     height, width, channels = image.shape
@@ -296,7 +174,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     surface = np.zeros((cover_planes, height, width), np.uint16)  # max B(occluding coverage)
     pending: deque = deque()  # nearer slices within the gap: (farness, out box, blurred planes)
 
-    threads = _threads(workers, len(layers))
+    threads = thread_count(workers, len(layers))
     fft_workers = 1 if threads > 1 else workers
     order = layers[::-1]  # near to far
     # Kernel spectra on each strip grid, made once and shared by the threads (a lock around the
@@ -321,38 +199,12 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         return [(c, colour, cover, excess if excess is None else np.add(excess, cover, out=excess))
                 for c, colour, cover, excess in parts]
 
-    # Work goes out in units: a layer's planes (the fill of its hidden parts), then its strips
-    # of rows, each blurred on one core by FFT (overlap-add: the strips' blurs sum to the
-    # layer's). Strips run `threads` at a time, those of the next layers too, and are composited
-    # in order here; what is in flight is bounded (two layers' planes, threads + 1 strips).
-    with ThreadPoolExecutor(threads) if threads > 1 else _Inline() as pool:
-        planes_f: dict = {}  # layer index → its planes (a future)
-        queue: deque = deque()  # strips submitted: (layer index, strip, future)
-        next_layer, next_strip = 0, 0
-        ahead = threads + 1 if threads > 1 else 1  # strips submitted, not yet composited
-        flight = 4 * height * width * channels  # bytes those may hold, about one RGB frame
+    # The strips are blurred ahead on all cores (vrr.render.strips) and composited here, near
+    # to far, in order.
+    flight = 4 * height * width * channels  # bytes of strips in flight: about one RGB frame
+    with StripScheduler(order, planes_of, strip_of, threads=threads,
+                        flight_bytes=flight) as scheduler:
         occluded = None  # bounding box of the occluders' coverage laid so far
-
-        def fill():
-            nonlocal next_layer, next_strip
-            while next_layer < len(order) and len(queue) < ahead:
-                layer = order[next_layer]
-                held = sum(order[q[0]].strip_bytes for q in queue)
-                # but one strip per thread at least: with fewer, a core waits on the compositing
-                if queue and held + layer.strip_bytes > max(flight, threads * layer.strip_bytes):
-                    break
-                if next_layer not in planes_f:
-                    planes_f[next_layer] = pool.submit(planes_of, layer)
-                if threads > 1 and next_layer + 1 < len(order) and next_layer + 1 not in planes_f:
-                    # the next layer's fill runs while this one's strips are blurred
-                    planes_f[next_layer + 1] = pool.submit(planes_of, order[next_layer + 1])
-                strip = layer.strips[next_strip]
-                queue.append((next_layer, strip,
-                              pool.submit(strip_of, layer, planes_f[next_layer], next_strip)))
-                next_strip += 1
-                if next_strip == len(layer.strips):
-                    next_layer, next_strip = next_layer + 1, 0
-
         for i, layer in enumerate(order):
             here = sign * layer.slice.index
             while pending and here - pending[0][0] > gap_steps:
@@ -367,11 +219,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
             r0, r1, c0, c1 = layer.out
             # An occluder's blurred weight B_c(α) and coverage B_c(ω), summed over its strips.
             sums = _StripSums(cover_planes, layer.strips, c1 - c0) if layer.occludes else None
-            for j, _ in enumerate(layer.strips):
-                fill()
-                _, (a, b), future = queue.popleft()
-                parts = future.result()
-                del future  # it holds the strip's results until dropped
+            for j, ((a, b), parts) in enumerate(scheduler.strips(i)):
                 if sums is not None:
                     sums.begin(j)
                 box = (slice(r0 + a, r0 + b), slice(c0, c1))
@@ -399,7 +247,6 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
                 del parts
                 if sums is not None:
                     sums.end()
-            planes_f.pop(i, None)
             if sums is not None:
                 pending.append((here, layer.out, sums.keep, sums.whole))
                 sums = None
@@ -512,23 +359,6 @@ def _overlap(box, other):
         return None
     return ((slice(r0, r1), slice(c0, c1)),
             (slice(r0 - box[0], r1 - box[0]), slice(c0 - box[2], c1 - box[2])))
-
-
-def _threads(workers, layers: int) -> int:
-    """Threads blurring strips side by side, each with one scipy.fft worker.
-
-    ``workers`` is scipy.fft's: None, one core (scipy's default); −1, all cores; n, n cores.
-    With several cores the strips are shared out, one core each: on the small grids most
-    strips have, one transform gains little from a second thread while two strips gain twice.
-    """
-    if workers is None:
-        return 1
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers == 0:
-        raise VrrInputError(f"`workers` must be None, −1 (all cores) or a number of cores ≥ 1; "
-                            f"got {workers!r}")
-    cores = os.cpu_count() or 1
-    n = cores if workers < 0 else int(workers)
-    return max(1, min(n, cores, layers))
 
 
 def _number(value) -> float:
@@ -789,21 +619,6 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
         mask = mask & where[g0 - r0:g1 - r0, h0 - c0:h1 - c0]
     ti, tj = np.nonzero(mask)
     return ((ti + (g0 - r0), tj + (h0 - c0)), ir[inner][ti, tj] + a0, ic[inner][ti, tj] + b0)
-
-
-class _Inline:
-    """An executor that runs each task at once, in the calling thread (one core)."""
-
-    def submit(self, fn, *args):
-        future = Future()
-        future.set_result(fn(*args))
-        return future
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,

@@ -45,8 +45,10 @@ from functools import lru_cache
 import numpy as np
 import scipy.fft as sfft
 
-from .errors import SamplingError, VrrInputError, check_number
-from .zernike import wavefront_gradient, wavefront_grid
+from vrr.checks import number as check_number
+from vrr.errors import SamplingError, VrrInputError
+from vrr.optics import stiles_crawford
+from vrr.wavefront.zernike import wavefront_gradient, wavefront_grid
 
 #: Radians per arcminute.
 ARCMIN = math.pi / (180.0 * 60.0)
@@ -108,7 +110,7 @@ def _pupil_grid(pupil_mm: float, dx_mm: float, sce_rho: float | None):
         a = amp
         energy_scale = float(np.sum(amp) / np.sum(a * a))
     else:
-        apod = 10.0 ** (-0.5 * sce_rho * (X * X + Y * Y))
+        apod = stiles_crawford.sce_amplitude(np.hypot(X, Y), sce_rho)
         a = amp * apod
         energy_scale = float(np.sum(amp * apod**2) / np.sum(a * a))
     # The grey edge carries the continuous pupil's field at low angles (Σ f·A), but only Σ f²A²
@@ -268,7 +270,7 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     ----------
     coefficients_um : array_like
         OSA coefficients (µm, j from 0) over *this* pupil, at *this* wavelength (rescaling, tilt
-        policy and chromatic defocus are the caller's: see :meth:`vrr.eye.Eye.psf`).
+        policy and chromatic defocus are the caller's: see :meth:`vrr.optics.eye.Eye.psf`).
     pupil_mm : float
         Pupil diameter, mm.
     wavelength_nm : float
@@ -506,7 +508,7 @@ class PsfBank:
 
     Parameters
     ----------
-    eye : vrr.eye.Eye
+    eye : vrr.optics.eye.Eye
     pupil_mm : float
         Pupil diameter, mm (≤ the measured pupil).
     wavelengths_nm : array_like, shape (n_w,)
@@ -514,7 +516,7 @@ class PsfBank:
     pixel_arcmin : float
         Pixel pitch, arcmin.
     lca, keep_tilt, sce, view, integrate
-        As for :meth:`vrr.eye.Eye.psf`.
+        As for :meth:`vrr.optics.eye.Eye.psf`.
     precision, workers, max_memory_bytes
         As for :func:`psf_from_coefficients`.
     cache_bytes : int, optional
@@ -524,8 +526,6 @@ class PsfBank:
     def __init__(self, eye, *, pupil_mm, wavelengths_nm, pixel_arcmin, lca=True, keep_tilt=False,
                  sce=False, view="isetbio", integrate=True, precision="double", workers=None,
                  max_memory_bytes=None, cache_bytes=None):
-        from .stiles_crawford import sce_rho
-
         self.pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
         self.pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
         wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float)).ravel()
@@ -545,7 +545,7 @@ class PsfBank:
             np.ascontiguousarray(eye.coefficients_for(self.pupil_mm, wavelength_nm=w, lca=lca,
                                                       keep_tilt=keep_tilt), dtype=float)
             for w in self.wavelengths_nm]
-        self.sce_rho = [sce_rho(w) if sce else None for w in self.wavelengths_nm]
+        self.sce_rho = [stiles_crawford.sce_rho(w) if sce else None for w in self.wavelengths_nm]
 
     @property
     def precision(self) -> str:
@@ -650,68 +650,140 @@ class _FieldView:
         self.bank._keep((self.k, dx), value)
 
 
-def psf_bank(eye, *, pupil_mm, defocus_d, wavelengths_nm, pixel_arcmin, size=None, lca=True,
-             keep_tilt=False, sce=False, view="isetbio", integrate=True, **kwargs):
-    """PSFs of an eye for every defocus × wavelength, on one common grid.
+class KernelBank:
+    """Rendering kernels per slice: each channel's patient-view PSF at one defocus, cached.
+
+    A callable ``bank(defocus_d, channel)`` for :func:`vrr.render.composite.render_slices`: the
+    wavelengths of a :class:`PsfBank` weighted into channels (``weights``: channels ×
+    wavelengths, rows summing to 1), float32, computed on the first request for a slice and kept.
+    One PsfBank serves every slice, so each wavelength's pupil function is built once and a slice
+    costs its FFTs (benchmarks/simulate.py's 20 slices × 31 wavelengths on 2 cores: 3.2 s with a
+    fresh bank per slice, 0.8 s). Kernels are sized for the spectrum's ends (where the chromatic
+    defocus is largest) with the diffraction tail to :data:`TAIL_MARGIN` λ/D; renderers crop them
+    to a stated energy. ``precision`` is 'single' (complex64, errors ~1e-7 of the peak) unless
+    set otherwise (benchmarks/accuracy.py studies 'double').
 
     Parameters
     ----------
-    eye : vrr.eye.Eye
+    eye : vrr.optics.eye.Eye
+    pupil_mm, pixel_arcmin : float
+        Pupil diameter (mm) and pixel pitch (arcmin).
+    weights : array_like, shape (channels, n_w)
+        Weight of each wavelength in each channel, rows summing to 1.
+    wavelengths_nm : array_like, shape (n_w,)
+        Wavelengths, nm.
+    lca, keep_tilt, sce, precision, max_memory_bytes, workers
+        As for :class:`PsfBank`.
+
+    Attributes
+    ----------
+    sizes : dict
+        {slice ΔD (D, rounded): kernel size in pixels before cropping}.
+    """
+
+    def __init__(self, eye, *, pupil_mm, pixel_arcmin, weights, wavelengths_nm, lca=True,
+                 keep_tilt=False, sce=False, precision="single", max_memory_bytes=None,
+                 workers=None):
+        self.bank = PsfBank(eye, wavelengths_nm=wavelengths_nm, pupil_mm=pupil_mm,
+                            pixel_arcmin=pixel_arcmin, lca=lca, keep_tilt=keep_tilt, sce=sce,
+                            view="patient", precision=precision,
+                            max_memory_bytes=max_memory_bytes, workers=workers)
+        self.weights = np.asarray(weights, dtype=float)
+        n_w = self.bank.wavelengths_nm.size
+        if (self.weights.ndim != 2 or self.weights.shape[1] != n_w
+                or not np.all(np.isfinite(self.weights)) or np.any(self.weights < 0)):
+            raise VrrInputError(f"`weights` must be non-negative, shape (channels, {n_w}); got "
+                                f"shape {self.weights.shape}")
+        self.weights = self.weights / self.weights.sum(axis=1, keepdims=True)
+        self.wavelengths_nm = self.bank.wavelengths_nm
+        self._cache: dict[float, np.ndarray] = {}
+        self.sizes: dict[float, int] = {}
+        b = self.bank
+        lo, hi = int(np.argmin(b.wavelengths_nm)), int(np.argmax(b.wavelengths_nm))
+        self._ends = [(b.wavelengths_nm[k], b.coefficients[k]) for k in (lo, hi)]
+
+    @property
+    def precision(self) -> str:
+        """FFT precision of the kernels, 'single' or 'double' (changing it drops the cache)."""
+        return self.bank.precision
+
+    @precision.setter
+    def precision(self, precision):
+        if precision != self.bank.precision:
+            self.bank.precision = precision
+            self._cache.clear()
+
+    def size_for(self, defocus_d) -> int:
+        """Kernel size (pixels) at ``defocus_d`` (D): both ends of the spectrum held."""
+        b = self.bank
+        return max(required_size(c, pupil_mm=b.pupil_mm, wavelength_nm=w,
+                                 pixel_arcmin=b.pixel_arcmin, defocus_d=defocus_d,
+                                 margin=TAIL_MARGIN) for w, c in self._ends)
+
+    def kernels(self, defocus_d) -> np.ndarray:
+        """Every channel's kernel at ``defocus_d`` (D): float32, (channels, n, n), each sum 1."""
+        key = round(float(defocus_d), 9)
+        if key not in self._cache:
+            size = self.size_for(key)
+            with warnings.catch_warnings():
+                # rendering kernels are cropped to a stated energy anyway (crop_energy)
+                warnings.simplefilter("ignore", TruncationWarning)
+                psfs = self.bank.psfs([key], size)[0]
+            self._cache[key] = np.einsum("cw,wij->cij", self.weights, psfs).astype(np.float32)
+            self.sizes[key] = size
+        return self._cache[key]
+
+    def __call__(self, defocus_d, channel):
+        """The kernel of ``channel`` (None: the first, for a render that shares one kernel)."""
+        return self.kernels(defocus_d)[0 if channel is None else channel]
+
+
+def psf(eye, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=True,
+        keep_tilt=False, sce=False, view="isetbio", integrate=True, precision="double",
+        max_memory_bytes=None, workers=None, return_energy=False):
+    """The PSF of an eye: the one function to ask for a PSF (:class:`PsfBank` for many).
+
+    The eye's coefficients rescaled to ``pupil_mm``, tilt dropped unless ``keep_tilt``, its
+    chromatic defocus at ``wavelength_nm`` re the data wavelength added (``lca``), and
+    ``defocus_d`` added; then :func:`psf_from_coefficients` (sampling rules, orientation and
+    pixel integration: docs/conventions.md, "PSF").
+
+    Parameters
+    ----------
+    eye : vrr.optics.eye.Eye
+        The eye (``Eye.aberration_free()`` for a perfect one, data at 555 nm).
     pupil_mm : float
         Pupil diameter, mm (≤ the measured pupil).
-    defocus_d : array_like, shape (n_d,)
-        Added defocus values ΔD, D.
-    wavelengths_nm : array_like, shape (n_w,)
-        Wavelengths, nm; each gets the eye's chromatic defocus re its data wavelength (``lca``).
+    wavelength_nm : float
+        Wavelength, nm.
     pixel_arcmin : float
         Pixel pitch, arcmin.
-    size : int, optional
-        Pixels per side; by default the smallest odd size that holds every PSF of the bank with
-        its diffraction tail (:data:`TAIL_MARGIN`).
-    lca, keep_tilt, sce, view, integrate
-        As for :meth:`vrr.eye.Eye.psf`.
-    kwargs
-        ``precision``, ``workers``, ``max_memory_bytes``: as for :func:`psf_from_coefficients`.
+    size : int
+        N, pixels per side; centre at ``(N//2, N//2)``.
+    defocus_d : float or array_like
+        Added defocus ΔD, D (positive = myopic); an array gives a stack.
+    lca, keep_tilt, sce : bool
+        Chromatic defocus (default on), keep tilt, Stiles–Crawford apodisation (amplitude
+        10^(−ρr²/2), Berendschot et al.'s ρ at this wavelength).
+    view : {'isetbio', 'patient'}
+        ISETBio's orientation (default) or the patient's (rows reversed: the blurring kernel).
+    integrate : bool
+        Pixel-integrated values (default) or point samples at pixel centres.
+    precision, max_memory_bytes, workers, return_energy
+        As for :func:`psf_from_coefficients`.
 
     Returns
     -------
-    ndarray, float64, shape (n_d, n_w, size, size)
-        Each PSF sums to 1 (:meth:`PsfBank.psfs`: each wavelength's pupil function is built
-        once per pupil spacing, not per defocus).
+    ndarray, float64, shape (N, N) or (len(defocus_d), N, N)
+        Each PSF sums to 1.
     """
-    bank = PsfBank(eye, pupil_mm=pupil_mm, wavelengths_nm=wavelengths_nm,
-                   pixel_arcmin=pixel_arcmin, lca=lca, keep_tilt=keep_tilt, sce=sce, view=view,
-                   integrate=integrate, **kwargs)
-    return bank.psfs(defocus_d, size)
-
-
-def channel_psfs(eye, *, pupil_mm, defocus_d, pixel_arcmin, size=None, weights=None,
-                 wavelengths_nm=None, **kwargs):
-    """Per-colour-channel PSFs: the bank weighted over wavelength by the channel sensitivities.
-
-    Parameters
-    ----------
-    eye, pupil_mm, defocus_d, pixel_arcmin, size
-        As for :func:`psf_bank`.
-    weights : array_like, shape (n_channels, n_w), optional
-        Weight of each wavelength in each channel, rows summing to 1. Default: linear-sRGB
-        sensitivities (:func:`vrr.color.srgb_channel_weights`) over 400–700 nm in 10 nm steps.
-    wavelengths_nm : array_like, shape (n_w,), optional
-        The wavelengths the weights refer to, nm.
-
-    Returns
-    -------
-    ndarray, float64, shape (n_d, n_channels, size, size)
-        Each channel's PSF sums to 1.
-    """
-    from .color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
-
-    wl = CHANNEL_WAVELENGTHS_NM if wavelengths_nm is None else np.asarray(wavelengths_nm, float)
-    w = srgb_channel_weights(wl) if weights is None else np.asarray(weights, dtype=float)
-    if w.ndim != 2 or w.shape[1] != wl.size or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise VrrInputError(f"`weights` must be non-negative, shape (channels, {wl.size}); "
-                            f"got shape {w.shape}")
-    w = w / w.sum(axis=1, keepdims=True)
-    bank = psf_bank(eye, pupil_mm=pupil_mm, defocus_d=defocus_d, wavelengths_nm=wl,
-                    pixel_arcmin=pixel_arcmin, size=size, **kwargs)
-    return np.einsum("cw,dwij->dcij", w, bank)
+    if not hasattr(eye, "coefficients_for"):
+        raise VrrInputError(f"`eye` must be a vrr.Eye; got {type(eye).__name__}")
+    c = eye.coefficients_for(pupil_mm, wavelength_nm=wavelength_nm, lca=lca,
+                             keep_tilt=keep_tilt)
+    rho = stiles_crawford.sce_rho(wavelength_nm) if sce else None
+    return psf_from_coefficients(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
+                                 pixel_arcmin=pixel_arcmin, size=size, defocus_d=defocus_d,
+                                 sce_rho=rho, view=view, integrate=integrate,
+                                 max_memory_bytes=max_memory_bytes, return_energy=return_energy,
+                                 workers=workers, precision=precision)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import VrrInputError
+from vrr.errors import VrrInputError
 
 #: Wavelength domain of the model, nm (it extrapolates smoothly; outside this vrr refuses).
 DOMAIN_NM = (300.0, 1100.0)

@@ -1,9 +1,9 @@
 """Side-by-side comparison of rendering methods on one scene and one optics, with error metrics.
 
 Each method of :data:`vrr.methods.METHODS` renders the scene; the ground truth is the reference
-renderer (accumulation over the lens, :mod:`vrr.reference`; geometric optics). Errors are measured
-over the whole image and in a band around depth edges, where the methods differ most (halos,
-translucency, seams). :func:`figure` draws the images and a metrics table with matplotlib.
+renderer (accumulation over the lens, :mod:`vrr.methods.reference`; geometric optics). Errors are
+measured over the whole image and in a band around depth edges, where the methods differ most
+(halos, translucency, seams). :func:`figure` draws the images and a metrics table with matplotlib.
 """
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from .errors import VrrInputError, check_number
-from .layers import LayeredScene
-from .methods import METHODS, render
-from .optics import _depth_to_vergence
-from .scene import Scene
+from vrr.checks import number as check_number
+from vrr.errors import VrrInputError
+from vrr.methods import METHODS, render
+from vrr.optics.focus import vergence_d
+from vrr.render.layers import LayeredScene
+from vrr.render.scene import Scene
 
 #: Vergence jump between neighbouring pixels, D, that counts as a depth edge for the edge band
 #: (a smooth surface changes far less per pixel: a plane from 0.5 to 2 m over 128 px, 0.012 D).
@@ -94,7 +95,7 @@ def edge_band(depth_m, *, width_px=3, jump_d=EDGE_JUMP_D) -> np.ndarray:
     z = np.asarray(depth_m, dtype=np.float64)
     if z.ndim != 2:
         raise VrrInputError(f"`depth_m` must be a 2-D map (H, W); got shape {z.shape}")
-    return vergence_edge_band(_depth_to_vergence(z), width_px=width_px, jump_d=jump_d)
+    return vergence_edge_band(vergence_d(z), width_px=width_px, jump_d=jump_d)
 
 
 def errors(image, reference, *, band=None, peak=1.0) -> dict:
@@ -140,11 +141,12 @@ def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya")
 
     Parameters
     ----------
-    scene : vrr.scene.Scene or vrr.layers.LayeredScene
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
         A layered scene gives the reference its hidden layers (a true ground truth); a plain
         RGB-D scene is rendered by the reference as one layer (approximate at occlusion edges).
-    optics : vrr.optics.Optics
-        Thin lens or eye (:class:`vrr.optics.ThinLens`, :class:`vrr.optics.EyeOptics`).
+    optics : vrr.optics.camera.Optics
+        Thin lens or eye (:class:`vrr.optics.camera.ThinLens`,
+        :class:`vrr.optics.camera.EyeOptics`).
     methods : sequence of str
         Keys of :data:`vrr.methods.METHODS`.
     reference : bool
@@ -165,7 +167,7 @@ def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya")
     out = Comparison()
     flat = scene.flatten() if isinstance(scene, LayeredScene) else scene
     if not isinstance(flat, Scene):
-        raise VrrInputError("`scene` must be a vrr.scene.Scene or vrr.layers.LayeredScene")
+        raise VrrInputError("`scene` must be a vrr.Scene or a vrr.LayeredScene")
     for name in names:
         t0 = time.perf_counter()
         out.images[name] = render(scene, optics, method=name, **options.get(name, {}))
@@ -175,7 +177,7 @@ def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya")
     if reference:
         import warnings
 
-        from .reference import SingleLayerWarning
+        from vrr.methods.reference import SingleLayerWarning
 
         t0 = time.perf_counter()
         with warnings.catch_warnings():
@@ -202,8 +204,8 @@ def figure(result: Comparison, path, *, encoding="srgb", title="", force=False, 
         import matplotlib.pyplot as plt
     except ImportError:
         raise VrrInputError("figures need matplotlib: pip install matplotlib") from None
-    from ._files import atomic_write
-    from .color import encode
+    from vrr.color import encode
+    from vrr.files import atomic_write
 
     panels = list(result.images.items())
     if result.reference is not None:

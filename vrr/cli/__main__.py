@@ -1,0 +1,3 @@
+from vrr.cli.main import main
+
+raise SystemExit(main())

@@ -1,0 +1,171 @@
+"""Blurring by discrete depth (Barsky et al. 2003, §4), and ``simulate``: the patient's view.
+
+:func:`slices` cuts the scene into slices ``step_d`` apart in defocus ΔD
+(:mod:`vrr.render.slicing`), blurs each with the optics' kernel for its defocus and composites them
+by depth (:mod:`vrr.render.composite`). :func:`simulate` is that method with a measured eye
+(:class:`vrr.optics.eye_optics.EyeOptics`): the eye accommodates as a real one would (``A =
+clamp(best_focus + 1/focus_m, 0, amplitude)``, or ``accommodation_d`` sets A), each pixel at depth z
+has ``ΔD = A − 1/z``, and each slice is blurred with the eye's PSF for its defocus — its own
+aberrations, plus ΔD, plus each wavelength's chromatic defocus, weighted into the sRGB channels, in
+the patient's view (docs/conventions.md). One kernel per slice serves every channel when the scene
+is monochrome (taken as luminance, V(λ)) or the light monochromatic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from vrr.checks import callables
+from vrr.errors import VrrInputError
+from vrr.methods.common import check_optics, visible_scene
+from vrr.methods.quality import describe, preset
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.render.composite import render_slices
+from vrr.render.scene import Scene
+from vrr.render.tiles import render_tiled
+
+
+def slices(scene, optics, *, step_d: float = 0.125, occlusion_gap_d: float = 0.25,
+           crop_energy: float = 0.999, workers: int | None = -1, max_memory_bytes=None,
+           tile_px=None, explain: Callable | None = None,
+           progress: Callable | None = None) -> np.ndarray:
+    """Blurring by discrete depth: depth slices blurred by the optics' kernels, composited.
+
+    Parameters
+    ----------
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+        The scene (a layered one is flattened first).
+    optics : vrr.optics.camera.Optics
+        Thin lens or eye (:class:`~vrr.optics.eye_optics.EyeOptics`: this is ``vrr.simulate``).
+    step_d : float
+        Slice spacing, D (default 1/8 D).
+    occlusion_gap_d : float
+        Depth difference, D, beyond which nearer slices occlude farther ones (docs/compositing.md).
+    crop_energy : float
+        Energy kept when cropping each kernel (then renormalised), in (0, 1].
+    workers : int
+        Cores (−1: all; the result does not depend on it).
+    max_memory_bytes : int, optional
+        Budget for one slice's planes and one strip's FFT buffers, bytes.
+    tile_px : int, optional
+        Render in tiles this many pixels a side (:func:`vrr.render.tiles.render_tiled`).
+    explain, progress : callable, optional
+        ``explain(line)`` receives the plan; ``progress(done, total)`` after each slice.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+        Linear light, in the unit of the scene's colour.
+    """
+    s = visible_scene(scene)
+    check_optics(optics)
+    callables(explain=explain, progress=progress)
+    channels = s.rgb.shape[2]
+    if explain is not None:
+        if isinstance(optics, EyeOptics):
+            optics.explain(explain, channels=channels)
+        else:
+            explain(optics.describe())
+        explain(f"scene: {s.rgb.shape[1]}×{s.rgb.shape[0]} px, {channels} channel(s), pixel "
+                f"{s.pixel_pitch_rad * 1e3:.4g} mrad")
+    kw = dict(step_d=step_d, depth_order="descending", occlusion_gap_d=occlusion_gap_d,
+              shared_kernel=optics.shared_kernel(channels), crop_energy=crop_energy,
+              workers=workers, max_memory_bytes=max_memory_bytes, progress=progress,
+              explain=explain)
+    dmap = optics.defocus_map(s.depth_m)
+    kernel_for = optics.kernel_for(s.pixel_pitch_rad, channels=channels)
+    if tile_px is None:
+        image = render_slices(s.rgb, dmap, kernel_for, **kw)
+    else:
+        image = render_tiled(s.rgb, dmap, kernel_for, tile_px=tile_px, **kw)
+    if not np.all(np.isfinite(image)):
+        raise RuntimeError("the render produced non-finite values")
+    return image
+
+
+#: The options of :func:`simulate` that describe the eye (they build its EyeOptics).
+EYE_OPTIONS = ("pupil_mm", "focus_m", "accommodation_d", "age_years", "accommodation_max_d",
+               "monochromatic_nm", "lca", "keep_tilt", "correct", "sce")
+
+
+def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
+             crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
+             tile_px=None, wavelengths_per_channel="spectral", quality=None,
+             explain: Callable | None = None, progress: Callable | None = None,
+             **eye_options) -> np.ndarray:
+    """The scene as ``eye`` sees it, in linear light: :func:`slices` with an EyeOptics.
+
+    Parameters
+    ----------
+    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+        Linear RGB (or one channel), depth in metres, pixel pitch in radians.
+    eye : vrr.optics.eye.Eye, vrr.optics.eye_optics.EyeOptics or None
+        The measured eye (default: aberration-free, data at 555 nm) with the eye options below,
+        or an EyeOptics that already holds them (then give none of them).
+    pupil_mm : float
+        Pupil diameter, mm (≤ the measured pupil).
+    focus_m : float, optional
+        Fixated distance, m (``inf`` allowed): the eye accommodates as a real one would.
+    accommodation_d : float, optional
+        Accommodation A, D (instead of ``focus_m``; no best-focus search).
+    age_years, accommodation_max_d : float, optional
+        Amplitude of accommodation: Hofstetter's average for an age (years), or given (D).
+    monochromatic_nm : float, optional
+        Every channel uses the monochromatic PSF at this wavelength, nm.
+    lca, keep_tilt, correct, sce : bool
+        Chromatic aberration (default on); keep the eye's tilt; the ideal sphero-cylindrical
+        correction (j = 3, 4, 5 removed); Stiles–Crawford apodisation.
+    step_d, crop_energy, occlusion_gap_d, workers, max_memory_bytes, tile_px, explain, progress
+        As for :func:`slices`.
+    wavelengths_per_channel : 'spectral' or int
+        31 wavelengths per sRGB channel (default) or m per channel.
+    quality : {'draft', 'standard', 'high'}, optional
+        A preset on the measured accuracy–time front (:mod:`vrr.methods.quality`): it sets
+        ``step_d``, ``crop_energy``, ``wavelengths_per_channel`` and the kernels' precision.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+        Linear light. ``EyeOptics(...).state`` gives the eye's accommodation and best focus.
+    """
+    if not isinstance(scene, Scene):
+        raise VrrInputError("`scene` must be a vrr.Scene (see vrr.load_scene)")
+    unknown = sorted(set(eye_options) - set(EYE_OPTIONS))
+    if unknown:
+        raise VrrInputError(f"simulate takes no option {', '.join(map(repr, unknown))}")
+    chosen = None
+    if quality is not None:
+        chosen = preset(quality)
+        step_d, crop_energy = chosen.step_d, chosen.crop_energy
+        wavelengths_per_channel = chosen.wavelengths_per_channel
+    if isinstance(eye, EyeOptics):
+        if eye_options:
+            raise VrrInputError(f"{', '.join(map(repr, sorted(eye_options)))}: an EyeOptics "
+                                "already holds the eye's options; give them to EyeOptics")
+        if eye.wavelengths_per_channel != wavelengths_per_channel:
+            raise VrrInputError(f"`wavelengths_per_channel` {wavelengths_per_channel!r} (or the "
+                                f"quality preset's) differs from the EyeOptics' "
+                                f"{eye.wavelengths_per_channel!r}; give it to EyeOptics")
+        optics = eye
+    else:
+        if eye is not None and not isinstance(eye, Eye):
+            raise VrrInputError(f"`eye` must be a vrr.Eye, a vrr.EyeOptics or None; got "
+                                f"{type(eye).__name__}")
+        if "pupil_mm" not in eye_options:
+            raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
+        optics = EyeOptics(eye, wavelengths_per_channel=wavelengths_per_channel,
+                           max_memory_bytes=max_memory_bytes, workers=workers, **eye_options)
+    if chosen is not None:
+        optics.state.notes.append(describe(chosen.name))
+        optics.kernel_bank(scene.pixel_pitch_rad,
+                           channels=scene.rgb.shape[2]).precision = chosen.precision
+    return slices(scene, optics, step_d=step_d, crop_energy=crop_energy,
+                  occlusion_gap_d=occlusion_gap_d, workers=workers,
+                  max_memory_bytes=max_memory_bytes, tile_px=tile_px, explain=explain,
+                  progress=progress)
+
+
+__all__ = ["slices", "simulate", "EYE_OPTIONS"]

@@ -1,0 +1,295 @@
+"""Focus: Strehl ratio, best focus, accommodation and the defocus of each depth.
+
+Arrays in, numbers out: the through-focus search that finds an eye's best focus, the amplitude of
+accommodation (Hofstetter), the accommodation a fixating eye reaches, and the one place where depth
+becomes vergence and defocus (``ΔD = A − 1/z``, positive beyond the focus; docs/conventions.md,
+"Defocus" and "Focusing").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import scipy.fft as sfft
+from scipy.optimize import minimize_scalar
+
+from vrr.errors import VrrInputError
+from vrr.optics.psf import geometric_half_width_mrad
+from vrr.optics.stiles_crawford import sce_amplitude
+from vrr.wavefront.zernike import ansi_j_to_nm, normalisation, rho2_coefficient, wavefront_grid
+
+#: Default amplitude of accommodation when no age is given, D.
+DEFAULT_ACCOMMODATION_MAX_D = 10.0
+
+
+def accommodation_amplitude_d(age_years) -> float:
+    """Hofstetter's average amplitude of accommodation, ``max(0, 18.5 − 0.3·age)`` D.
+
+    Parameters
+    ----------
+    age_years : float
+        Age, years (0–120).
+    """
+    a = float(age_years)
+    if not (math.isfinite(a) and 0 <= a <= 120):
+        raise VrrInputError(f"`age` must be between 0 and 120 years; got {age_years}")
+    return max(0.0, 18.5 - 0.3 * a)
+
+
+def defocus_coefficient_um(defocus_d, pupil_mm):
+    """c₂⁰ (µm) of a defocus ΔD (D) over a pupil of diameter ``pupil_mm``: ΔD·r²/(4√3)."""
+    r = pupil_mm / 2.0
+    return defocus_d * r * r / (4.0 * math.sqrt(3.0))
+
+
+def power_vector(c, pupil_mm, paraxial):
+    """Refraction of OSA coefficients ``c`` (µm) over ``pupil_mm`` (mm), D, at the corneal plane.
+
+    Returns the power vector M, J0, J45 and the minus-cylinder sphere, cylinder and axis (degrees,
+    in (0, 180]): second order, or with ``paraxial`` the ρ² curvature of every radial order
+    (docs/conventions.md, "Refraction").
+    """
+    r2 = (pupil_mm / 2.0) ** 2
+    M = J0 = J45 = 0.0
+    for j, cj in enumerate(c):
+        if cj == 0:
+            continue
+        n, m = ansi_j_to_nm(j)
+        if n < 2 or abs(m) not in (0, 2) or (not paraxial and n != 2):
+            continue
+        # Curvature at the pupil centre: the ρ² term of the mode, N·(ρ² coefficient)·c/r².
+        # (M = −4√3·c₂⁰/r², J0 = −2√6·c₂²/r²: both −2·N·(ρ² coefficient)·c/r².)
+        k = -2.0 * float(normalisation(n, m)) * rho2_coefficient(n, m) * cj / r2
+        if m == 0:
+            M += k
+        elif m == 2:
+            J0 += k
+        else:
+            J45 += k
+    # J0 = −(C/2)cos 2α, J45 = −(C/2)sin 2α with C ≤ 0 (minus cylinder).
+    half = math.hypot(J0, J45)
+    cyl = -2.0 * half
+    sphere = M - cyl / 2.0
+    if half < 1e-12:
+        axis = 180.0
+    else:
+        axis = math.degrees(0.5 * math.atan2(J45, J0)) % 180.0
+        if axis <= 1e-9:
+            axis = 180.0
+    return {"M": float(M), "J0": float(J0), "J45": float(J45), "sphere": float(sphere),
+            "cylinder": float(cyl), "axis": float(axis)}
+
+
+def vergence_d(depth_m) -> np.ndarray:
+    """1/z (D, float64) of depths in metres (any shape; ``+inf`` → 0).
+
+    Domain: depths > 0 m or ``+inf``; NaN, 0 or negative raise :class:`~vrr.errors.VrrInputError`.
+    """
+    z = np.asarray(depth_m, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        bad = ~(z > 0)
+    if bad.any():
+        raise VrrInputError(f"`depth_m` must be > 0 m (or +inf) everywhere; {int(bad.sum())} "
+                            f"values are NaN, 0 or negative (fill missing depth first)")
+    with np.errstate(divide="ignore", over="ignore"):
+        return 1.0 / z
+
+
+def defocus_map(depth_m, focus_d) -> np.ndarray:
+    """Per-pixel defocus ``ΔD = focus_d − 1/z``, D (float64), the shape of ``depth_m``.
+
+    ``focus_d``: the vergence in focus, D (an eye's accommodation A, a thin lens's 1/z_f).
+    Positive ΔD lies beyond the focus (myopic blur).
+    """
+    return float(focus_d) - vergence_d(depth_m)
+
+
+@dataclass
+class EyeState:
+    """What the eye does in a simulation (for ``--explain`` and scripts).
+
+    Attributes: pupil_mm (mm), accommodation_d (A, D), best_focus_d (D, None when not searched),
+    amplitude_d (D), focus_m (m or None), lca (bool), wavelengths_nm (nm), notes (why), and
+    kernel_sizes: {slice ΔD (D): PSF size in pixels before cropping}, filled in by the render.
+    """
+
+    pupil_mm: float
+    accommodation_d: float
+    best_focus_d: float | None
+    amplitude_d: float
+    focus_m: float | None
+    lca: bool
+    wavelengths_nm: np.ndarray
+    notes: list[str] = field(default_factory=list)
+    kernel_sizes: dict = field(default_factory=dict)
+
+
+def eye_state(eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=None,
+              accommodation_max_d=None) -> tuple[float, float | None, float]:
+    """Accommodation A (D), the best focus used (D or None) and the amplitude (D) of ``eye``.
+
+    ``eye``: a :class:`vrr.optics.eye.Eye` (its ``best_focus_d`` at ``pupil_mm`` mm, its age).
+
+    Exactly one of ``focus_m`` (fixation distance, m, ``inf`` allowed) and ``accommodation_d``
+    (D, ≥ 0) is given. The amplitude is ``accommodation_max_d``, else Hofstetter's for
+    ``age_years``, else the eye file's age, else 10 D.
+    """
+    if (focus_m is None) == (accommodation_d is None):
+        raise VrrInputError("give exactly one of `focus_m` (--focus-m) and `accommodation_d` "
+                            "(--accommodation-d)")
+    if age_years is not None and accommodation_max_d is not None:
+        raise VrrInputError("give at most one of `age` (--age) and `accommodation_max_d` "
+                            "(--accommodation-max-d)")
+    if accommodation_max_d is not None:
+        amp = float(accommodation_max_d)
+        if not (math.isfinite(amp) and amp >= 0):
+            raise VrrInputError(f"`accommodation_max_d` must be ≥ 0 D; got {accommodation_max_d}")
+    elif age_years is not None:
+        amp = accommodation_amplitude_d(age_years)
+    elif eye.age_years is not None:
+        amp = accommodation_amplitude_d(eye.age_years)
+    else:
+        amp = DEFAULT_ACCOMMODATION_MAX_D
+    if accommodation_d is not None:
+        a = float(accommodation_d)
+        if not (math.isfinite(a) and a >= 0):
+            raise VrrInputError(
+                f"`accommodation_d` must be a finite value ≥ 0 D; got {accommodation_d}")
+        return a, None, amp
+    f = float(focus_m)
+    if not (f > 0) or math.isnan(f):
+        raise VrrInputError(
+            f"`focus_m` must be a positive distance in metres or inf; got {focus_m}")
+    bf = 0.0 if eye.is_aberration_free else eye.best_focus_d(pupil_mm)
+    return min(max(bf + 1.0 / f, 0.0), amp), bf, amp
+
+
+@lru_cache(maxsize=8)
+def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
+    """Amplitude, wavefront (µm) and r² (mm²) on an n × n pupil grid (row 0 = +y), cached."""
+    c = np.frombuffer(coeff_key, dtype=float)
+    r = pupil_mm / 2.0
+    t = (np.arange(n_across) - (n_across - 1) / 2.0) / (n_across / 2.0)
+    X, Y = np.meshgrid(t, -t)
+    inside = X * X + Y * Y <= 1.0
+    amp = inside.astype(float)
+    if sce_rho is not None:
+        amp *= sce_amplitude(np.hypot(X, Y) * r, sce_rho)
+    W = np.where(inside, wavefront_grid(c, t, -t), 0.0)
+    r2 = (X * X + Y * Y) * r * r * inside
+    for a in (amp, W, r2):
+        a.setflags(write=False)
+    return amp, W, r2
+
+
+def _samples_across(coefficients_um, pupil_mm, wavelength_nm, extra_defocus=0.0, cap=512):
+    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=extra_defocus)
+    # phase step < π/2 between samples at the steepest point: dx < λ/(4 g)
+    need = 4.0 * g * pupil_mm / (wavelength_nm * 1e-3)
+    return int(min(cap, max(96, math.ceil(need))))
+
+
+def _peak(amp, phase_um, wavelength_nm, n, candidates=8):
+    """Peak of |DFT(pupil)|² normalised by (Σ amp)².
+
+    FFT on a 2× padded grid, then each of the ``candidates`` brightest coarse samples is refined by
+    small matrix DFTs zooming in four times (a speckled PSF has several near-equal maxima).
+    """
+    lam = wavelength_nm * 1e-3
+    U0 = amp * np.exp(-2j * np.pi * phase_um / lam)
+    pad = sfft.next_fast_len(2 * n)
+    F = sfft.fft2(U0, s=(pad, pad), workers=-1)
+    inten = (F.real**2 + F.imag**2).ravel()
+    top = np.argpartition(inten, -candidates)[-candidates:]
+    freqs = np.fft.fftfreq(pad)
+    idx = np.arange(n)
+    best = float(inten[top].max())
+    for k in top:
+        u, v = freqs[k // pad], freqs[k % pad]
+        here = inten[k]
+        step = 1.0 / pad
+        for _ in range(4):
+            off = np.linspace(-step, step, 9)
+            Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
+            Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
+            Z = np.abs(Er @ U0 @ Ec.T) ** 2
+            a, b = np.unravel_index(np.argmax(Z), Z.shape)
+            if Z[a, b] >= here:
+                here = Z[a, b]
+                u, v = u + off[a], v + off[b]
+            step /= 4.0
+        best = max(best, float(here))
+    return best / float(amp.sum()) ** 2
+
+
+def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
+                 _max_samples=512, _candidates=8):
+    """Strehl ratio of a pupil: max of the PSF over the aberration-free PSF's peak.
+
+    Parameters
+    ----------
+    coefficients_um : array_like
+        OSA coefficients over the pupil, µm (tilt is kept if present: it only moves the peak).
+    pupil_mm : float
+        Pupil diameter, mm.
+    wavelength_nm : float
+        Wavelength, nm.
+    defocus_d : float
+        Added defocus, D.
+    sce_rho : float, optional
+        Stiles–Crawford ρ, mm⁻² (both PSFs apodised alike).
+
+    Returns
+    -------
+    float
+        In (0, 1].
+    """
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    n = _samples_across(c, pupil_mm, wavelength_nm, defocus_d, _max_samples)
+    amp, W, r2 = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n)
+    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n, _candidates))
+
+
+def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
+    """The defocus ΔD (D) that maximises the Strehl ratio of the pupil.
+
+    Scans ΔD around the second-order and paraxial refractions (widened by the defocus equivalent
+    of the higher-order RMS) in steps of half the depth of focus (λ/14 RMS, Maréchal) or finer than
+    1/150 of the range, with a coarse pupil sampling; then refines the best step with a bounded
+    Brent search at full sampling.
+    """
+    c = np.ascontiguousarray(coefficients_um, dtype=float)
+    return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
+
+
+@lru_cache(maxsize=64)
+def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
+    # cached: a simulation and its explanation ask for the same eye's best focus more than once
+    c = np.frombuffer(coeff_key, dtype=float)
+    if not np.any(c[3:] if c.size > 3 else c[:0]):
+        return 0.0
+    m2 = power_vector(c, pupil_mm, False)["M"]
+    mp = power_vector(c, pupil_mm, True)["M"]
+    r2 = (pupil_mm / 2.0) ** 2
+    n, _m = ansi_j_to_nm(np.arange(c.size))
+    hoa = float(np.sqrt(np.sum(c[np.atleast_1d(n) >= 3] ** 2)))
+    margin = max(0.75, 2.0 * 4.0 * math.sqrt(3.0) * hoa / r2)
+    lo = min(m2, mp) - margin
+    hi = max(m2, mp) + margin
+    dof = 4.0 * math.sqrt(3.0) * (wavelength_nm * 1e-3 / 14.0) / r2
+    step = max(min(0.05, 0.5 * dof), (hi - lo) / 150.0)
+    grid = np.arange(lo, hi + step / 2, step)
+
+    def s(d, cap):
+        return strehl_ratio(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm, defocus_d=d,
+                            sce_rho=sce_rho, _max_samples=cap, _candidates=3)
+
+    vals = np.array([s(d, 128) for d in grid])
+    i = int(np.argmax(vals))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    res = minimize_scalar(lambda d: -s(d, 256), bounds=(a, b), method="bounded",
+                          options={"xatol": 1e-4})
+    return float(res.x)
