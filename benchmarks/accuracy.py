@@ -11,7 +11,7 @@ Run by hand (not part of the test suite); it needs matplotlib, which is **not** 
 What is compared
 ----------------
 Ground truth: :func:`vrr.methods.reference.render_reference` on
-:class:`vrr.render.layers.LayeredScene` scenes (accumulation over the pupil, geometric optics), the
+:class:`vrr.scenes.layers.LayeredScene` scenes (accumulation over the pupil, geometric optics), the
 mean of two randomised replicas (``seed`` 1 and 2, ``--rays`` pupil points each, one wavelength per
 ray drawn from each channel's spectral weight, i.e. the full spectrum). Half their difference has
 the same spread as the reference's own error: its PSNR, max and edge error are reported as the
@@ -19,7 +19,7 @@ the same spread as the reference's own error: its PSNR, max and edge error are r
 
 Fast path: exactly what :func:`vrr.methods.slices.simulate` does —
 :class:`vrr.methods.slices.KernelBank` kernels (pixel-integrated diffraction PSFs of the eye, LCA
-on, patient view) and :func:`vrr.render.composite.render_slices` — on the flattened RGB-D scene
+on, patient view) and :func:`vrr.engine.composite.render_slices` — on the flattened RGB-D scene
 (``LayeredScene.flatten()``), with each setting changed:
 
 - ``step_d``: slice spacing 1/2, 1/4, 1/8 (vrr's default), 1/16, 1/32 D;
@@ -112,14 +112,14 @@ import scipy
 
 import vrr
 from vrr.color import CHANNEL_WAVELENGTHS_NM, colour_science, encode, srgb_channel_weights
+from vrr.engine.composite import render_slices
 from vrr.methods.compare import vergence_edge_band
 from vrr.methods.reference import diffraction_blur_mrad, diffraction_defocus_d, render_reference
 from vrr.methods.slices import simulate
 from vrr.optics.eye import Eye
 from vrr.optics.focus import defocus_map, eye_state
 from vrr.optics.psf import ARCMIN, KernelBank
-from vrr.render import layers as L
-from vrr.render.composite import render_slices
+from vrr.scenes import layers as L
 
 ROOT = Path(__file__).resolve().parents[1]
 EYE_FILE = "wavefronts/isetbio_eye2.csv"
@@ -853,7 +853,7 @@ def write_markdown(path: Path, png: Path, info, args, studies, results, grid, ag
     # Occlusion gap.
     lines += ["", "## The occlusion gap (accuracy only)", "",
               "Not a time trade, but the one other accuracy setting of the slicing engine "
-              "(`occlusion_gap_d`, vrr.render.composite): slices closer in depth than the gap "
+              "(`occlusion_gap_d`, vrr.engine.composite): slices closer in depth than the gap "
               "blend as one surface, farther ones occlude. At the default setting, per scene "
               "(the study scenes, then the gap scenes: an occluding edge "
               f"{SHALLOW_JUMP_D:g} D deep) PSNR (dB) / edge RMSE / ΔE₀₀:", "",

@@ -8,7 +8,7 @@ Usage::
                                                   # benchmarks/README.md
     python benchmarks/methods.py --quick          # smoke run: 128², one repeat, coarse reference
 
-The scene (vrr.render.layers): a dark bar at 0.5 m, in focus, 32 px wide; in front of the lower half
+The scene (vrr.scenes.layers): a dark bar at 0.5 m, in focus, 32 px wide; in front of the lower half
 a tilted plane (coffee texture) receding from 0.7 m to 1.5 m; behind, the astronaut at 2 m. 20°
 field of view. The thin lens: 8 mm aperture focused at 0.5 m, uniform-disc IDF — circles of
 confusion of 6.6–15.5 px on the tilted plane and 17.4 px on the background.
@@ -43,7 +43,7 @@ from vrr.methods.compare import vergence_edge_band  # noqa: E402
 from vrr.optics.camera import ThinLens  # noqa: E402
 from vrr.optics.eye import Eye  # noqa: E402
 from vrr.optics.eye_optics import EyeOptics  # noqa: E402
-from vrr.render import layers as L  # noqa: E402
+from vrr.scenes import layers as L  # noqa: E402
 
 #: What the survey reports for each method (Barsky et al. 2003, §§2–4).
 HISTORICAL = {

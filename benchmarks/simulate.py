@@ -36,13 +36,13 @@ import scipy.fft as sfft
 from skimage import data, transform
 
 from vrr.color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
+from vrr.engine.composite import render_slices
+from vrr.engine.slicing import plan_slices
+from vrr.engine.tiles import render_tiled
 from vrr.optics.eye import Eye
 from vrr.optics.focus import defocus_map, eye_state
 from vrr.optics.psf import ARCMIN, KernelBank, TruncationWarning
-from vrr.render.composite import render_slices
-from vrr.render.scene import scene_from_arrays
-from vrr.render.slicing import plan_slices
-from vrr.render.tiles import render_tiled
+from vrr.scenes.scene import scene_from_arrays
 
 
 def make_ramp_scene(n):
@@ -129,7 +129,7 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
     Timed both ways (all slices in turn with ``workers`` threads per FFT, and slices shared out
     over the cores with one thread each); the faster is the floor. Returns (seconds, grids)."""
-    from vrr.render.blur import crop_kernel
+    from vrr.engine.blur import crop_kernel
 
     plan = plan_slices(dmap, step_d=step_d)
     nc = rgb.shape[2]
@@ -148,10 +148,10 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
 def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
     """Plane transforms (forward, inverse, kernel spectra) vrr's compositing does and their
-    volume in grid pixels, from its own layer plan (vrr.render.composite internals); with the list
+    volume in grid pixels, from its own layer plan (vrr.engine.composite internals); with the list
     of
     (grid, forward, inverse) per strip, to time them alone."""
-    from vrr.render.composite import _blurred_channels, _plan_layers, _size_fft
+    from vrr.engine.composite import _blurred_channels, _plan_layers, _size_fft
 
     plan = plan_slices(dmap, step_d=step_d)
     h, w, nc = rgb.shape

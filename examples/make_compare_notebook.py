@@ -25,12 +25,12 @@ Figures are written as PNG to `$VRR_FIGURES` (default `examples/figures`)."""),
     ("code", """import os
 from pathlib import Path
 
-from vrr.render import layers as L
+from vrr.scenes import layers as L
 from vrr.methods.compare import compare, figure
 from vrr.optics.eye import Eye
 from vrr.optics.camera import ThinLens
 from vrr.optics.eye_optics import EyeOptics
-from vrr.render.scene import demo_scene
+from vrr.scenes.scene import demo_scene
 
 FIGURES = Path(os.environ.get("VRR_FIGURES", "examples/figures"))
 FIGURES.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,7 @@ from vrr.cli.main import main
 from vrr.errors import VrrInputError
 from vrr.methods.compare import compare, edge_band, errors, vergence_edge_band
 from vrr.optics.camera import ThinLens
-from vrr.render.layers import bar, layered_scene, plane
+from vrr.scenes.layers import bar, layered_scene, plane
 
 
 def test_edge_band_marks_depth_edges_only():

@@ -5,18 +5,18 @@ import pytest
 import scipy.fft
 import scipy.signal
 
-import vrr.render.blur as vblur
-import vrr.render.composite as vcomposite
-from vrr.errors import VrrInputError
-from vrr.render.blur import (
+import vrr.engine.blur as vblur
+import vrr.engine.composite as vcomposite
+from vrr.engine.blur import (
     SpectrumCache,
     crop_kernel,
     fft_convolve,
     padded_shape,
     window,
 )
-from vrr.render.composite import render_slices
-from vrr.render.slicing import plan_slices
+from vrr.engine.composite import render_slices
+from vrr.engine.slicing import plan_slices
+from vrr.errors import VrrInputError
 
 # --- kernels and references made here, sum 1 ------------------------------------------------------
 
@@ -87,7 +87,7 @@ def fft_calls(monkeypatch):
     return calls
 
 
-# --- vrr.render.blur
+# --- vrr.engine.blur
 # -------------------------------------------------------------------------------------
 
 

@@ -16,7 +16,7 @@ from vrr.methods.slices import simulate
 from vrr.optics.eye import Eye
 from vrr.optics.psf import ARCMIN, TruncationWarning, psf_from_coefficients, required_size
 from vrr.optics.psf import psf as eye_psf
-from vrr.render.scene import scene_from_arrays
+from vrr.scenes.scene import scene_from_arrays
 from vrr.wavefront.coefficients import read_coefficients
 
 PERFECT = np.zeros(1)

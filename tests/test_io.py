@@ -6,7 +6,7 @@ import pytest
 
 from vrr import color
 from vrr.errors import VrrInputError
-from vrr.render import io as vio
+from vrr.scenes import io as vio
 
 
 def _rng():

@@ -14,7 +14,7 @@ from vrr.methods.slices import simulate
 from vrr.optics.camera import IDFS, ThinLens, disc_kernel, gaussian_kernel
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
-from vrr.render import layers as L
+from vrr.scenes import layers as L
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 

@@ -19,9 +19,9 @@ from vrr.optics.chromatic import lca_defocus_d
 from vrr.optics.eye import Eye
 from vrr.optics.focus import eye_state
 from vrr.optics.pupil import pupil_samples
-from vrr.render import layers as L
-from vrr.render.layers import Layer, LayeredScene
-from vrr.render.scene import scene_from_arrays
+from vrr.scenes import layers as L
+from vrr.scenes.layers import Layer, LayeredScene
+from vrr.scenes.scene import scene_from_arrays
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 

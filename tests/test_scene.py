@@ -8,8 +8,8 @@ import pytest
 
 from vrr import color
 from vrr.errors import VrrInputError
-from vrr.render import io as vio
-from vrr.render.scene import (
+from vrr.scenes import io as vio
+from vrr.scenes.scene import (
     MOTORCYCLE_CALIBRATION,
     Scene,
     demo_scene,

@@ -13,8 +13,8 @@ from vrr.methods.slices import EYE_OPTIONS, simulate
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
 from vrr.optics.psf import psf
-from vrr.render.io import read_image, write_exr_rgbz
-from vrr.render.scene import demo_scene, scene_from_arrays
+from vrr.scenes.io import read_image, write_exr_rgbz
+from vrr.scenes.scene import demo_scene, scene_from_arrays
 
 PITCH_RAD = 2.0 * math.pi / (180 * 60)  # 2′ pixels
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")
@@ -163,7 +163,7 @@ def test_nan_depth_is_filled_by_the_loader_and_never_reaches_the_output(tmp_path
     write_exr_rgbz(path, rgb, d2, fov_deg=20.0)
     npy = tmp_path / "d.npy"
     np.save(npy, depth)
-    from vrr.render.scene import load_scene
+    from vrr.scenes.scene import load_scene
 
     s = load_scene(path, depth=npy)
     assert s.filled[3:5, 3:9].all()
@@ -240,7 +240,7 @@ def test_cli_simulate_writes_png_and_exr_and_explains(tmp_path, capsys):
 
 def test_cli_simulate_user_errors(tmp_path, capsys):
     rgb = tmp_path / "rgb.png"
-    from vrr.render.io import write_image
+    from vrr.scenes.io import write_image
 
     write_image(rgb, np.full((8, 8, 3), 0.5, np.float32))
     depth = tmp_path / "d.npy"

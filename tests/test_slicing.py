@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from vrr.engine.slicing import DEPTH_ORDERS, MAX_SLICE_SPAN, plan_slices
 from vrr.errors import VrrInputError
-from vrr.render.slicing import DEPTH_ORDERS, MAX_SLICE_SPAN, plan_slices
 
 
 def dense_weights(plan):

@@ -8,7 +8,7 @@ import pytest
 from vrr.errors import VrrInputError
 from vrr.methods.slices import simulate
 from vrr.optics.eye import Eye
-from vrr.render.scene import scene_from_arrays
+from vrr.scenes.scene import scene_from_arrays
 
 
 def _scene(seed=0, h=70, w=90):

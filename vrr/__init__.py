@@ -16,8 +16,9 @@ The packages, lower layers first (each imports only from those before it):
   data, the nlopt fit
 - ``vrr.optics``     chromatic aberration, Stiles–Crawford, the pupil sampler, the Eye, focus,
   PSFs and kernel banks, cameras (thin lens, eye)
-- ``vrr.render``     scenes and image I/O, layered scenes, the slice plan, FFT blur, compositing,
-  the strip scheduler, tiles
+- ``vrr.scenes``     scenes and image I/O, layered scenes
+- ``vrr.engine``     the depth-slice engine: slice plan, FFT blur, strip scheduler, compositing,
+  tiles
 - ``vrr.methods``    the rendering methods, one signature: slices (``simulate``), Potmesil,
   Rokita, Shinya, the reference; comparisons and quality presets
 - ``vrr.cli``        the ``vrr`` command line
@@ -47,13 +48,13 @@ _API = {
     "ThinLens": "vrr.optics.camera",
     "EyeOptics": "vrr.optics.eye_optics",
     # scenes and images
-    "Scene": "vrr.render.scene",
-    "load_scene": "vrr.render.scene",
-    "scene_from_arrays": "vrr.render.scene",
-    "LayeredScene": "vrr.render.layers",
-    "layered_scene": "vrr.render.layers",
-    "read_image": "vrr.render.io",
-    "write_image": "vrr.render.io",
+    "Scene": "vrr.scenes.scene",
+    "load_scene": "vrr.scenes.scene",
+    "scene_from_arrays": "vrr.scenes.scene",
+    "LayeredScene": "vrr.scenes.layers",
+    "layered_scene": "vrr.scenes.layers",
+    "read_image": "vrr.scenes.io",
+    "write_image": "vrr.scenes.io",
     # rendering
     "simulate": "vrr.methods.slices",
     "render": "vrr.methods",

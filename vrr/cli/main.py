@@ -182,8 +182,8 @@ class _Progress:
 def _cmd_simulate(args):
     from vrr.files import check_output
     from vrr.methods.slices import simulate
-    from vrr.render.io import write_image
-    from vrr.render.scene import load_scene
+    from vrr.scenes.io import write_image
+    from vrr.scenes.scene import load_scene
 
     inputs = [args.scene, args.depth, args.disparity, args.eye]
     inputs = [p for p in inputs if p and not str(p).startswith("demo:")]
@@ -367,7 +367,7 @@ def _cmd_compare(args):
     from vrr.files import check_output
     from vrr.methods import METHODS
     from vrr.methods.compare import compare, figure
-    from vrr.render.scene import load_scene
+    from vrr.scenes.scene import load_scene
 
     inputs = [p for p in (args.scene, args.depth, args.disparity, args.eye)
               if p and not str(p).startswith("demo:")]

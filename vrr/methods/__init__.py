@@ -14,8 +14,8 @@ graphics: part II, image-based techniques":
 - ``quality``    the measured presets of ``simulate(quality=...)``
 - ``common``     input checks and helpers the methods share
 
-Every method takes a :class:`~vrr.render.scene.Scene` or a
-:class:`~vrr.render.layers.LayeredScene` (the image-space methods flatten a layered scene to its
+Every method takes a :class:`~vrr.scenes.scene.Scene` or a
+:class:`~vrr.scenes.layers.LayeredScene` (the image-space methods flatten a layered scene to its
 visible RGB-D image; only the reference sees the hidden layers), an
 :class:`~vrr.optics.camera.Optics` (:class:`~vrr.optics.camera.ThinLens` or
 :class:`~vrr.optics.eye_optics.EyeOptics`) and keyword-only options, and returns linear light,

@@ -7,12 +7,12 @@ import numpy as np
 from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
 from vrr.optics.camera import Optics
-from vrr.render.layers import LayeredScene
-from vrr.render.scene import Scene
+from vrr.scenes.layers import LayeredScene
+from vrr.scenes.scene import Scene
 
 
 def visible_scene(scene) -> Scene:
-    """The RGB-D :class:`~vrr.render.scene.Scene` an image method renders (layers flattened)."""
+    """The RGB-D :class:`~vrr.scenes.scene.Scene` an image method renders (layers flattened)."""
     if isinstance(scene, Scene):
         return scene
     if isinstance(scene, LayeredScene):

@@ -19,8 +19,8 @@ from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
 from vrr.methods import METHODS, render
 from vrr.optics.focus import vergence_d
-from vrr.render.layers import LayeredScene
-from vrr.render.scene import Scene
+from vrr.scenes.layers import LayeredScene
+from vrr.scenes.scene import Scene
 
 #: Vergence jump between neighbouring pixels, D, that counts as a depth edge for the edge band
 #: (a smooth surface changes far less per pixel: a plane from 0.5 to 2 m over 128 px, 0.012 D).
@@ -141,7 +141,7 @@ def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya")
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         A layered scene gives the reference its hidden layers (a true ground truth); a plain
         RGB-D scene is rendered by the reference as one layer (approximate at occlusion edges).
     optics : vrr.optics.camera.Optics

@@ -15,9 +15,9 @@ checks this formula) — and a blurred object in front of an in-focus one neithe
 reveals anything behind it (only colours of the pinhole image appear).
 
 Vectorised as grouped scatters. The defocus map is cut into bins at multiples of ``step_d``
-(:func:`vrr.render.slicing.plan_slices`), each pixel shared between the two bins around its defocus
+(:func:`vrr.engine.slicing.plan_slices`), each pixel shared between the two bins around its defocus
 by linear interpolation in diopters (weights 1 − f and f). Bin k holds the premultiplied planes
-``w_k·c`` and ``w_k``; each is convolved (FFT, :mod:`vrr.render.blur`) with the bin's kernel ``K_k``
+``w_k·c`` and ``w_k``; each is convolved (FFT, :mod:`vrr.engine.blur`) with the bin's kernel ``K_k``
 and the results summed over bins, then the colour sum is divided by the weight sum.
 
 Gather/scatter equivalence. The convolution ``(K * x)(p) = Σ_q K(p − q)·x_q`` of a bin's plane
@@ -27,7 +27,7 @@ asymmetric ones (an eye's PSF in the patient view) included, because the kernel 
 convolution, not a correlation. Summed over bins it is Potmesil's scatter with ``K_q`` the
 interpolated kernel ``(1 − f)·K_k + f·K_{k+1}`` of pixel q; with a one-depth scene and ΔD on a
 bin every pixel has the same kernel and the result is exactly the convolution of the image with
-it (edge-replicated frame, as in :mod:`vrr.render.composite`).
+it (edge-replicated frame, as in :mod:`vrr.engine.composite`).
 
 Bins. With a thin lens the default bin width makes the circle of confusion grow by at most
 :data:`vrr.optics.camera.BIN_DIAMETER_PX` (½ px of diameter) from bin to bin (never wider than 1/8
@@ -49,6 +49,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from vrr.engine import blur
+from vrr.engine.slicing import plan_slices
 from vrr.methods.common import (
     check_callables,
     check_optics,
@@ -58,8 +60,6 @@ from vrr.methods.common import (
     to_image,
     visible_scene,
 )
-from vrr.render import blur
-from vrr.render.slicing import plan_slices
 
 
 def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers: int | None = -1,
@@ -68,7 +68,7 @@ def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers:
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         The scene (a layered one is flattened to its visible RGB-D image first).
     optics : vrr.optics.camera.Optics
         Thin lens or eye: gives ΔD per pixel and the kernel of each bin.
@@ -76,7 +76,7 @@ def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers:
         Defocus bin width, D (default: the optics'
         :meth:`~vrr.optics.camera.Optics.default_step_d`).
     crop_energy : float
-        Energy kept when cropping each kernel, in (0, 1] (:func:`vrr.render.blur.crop_kernel`).
+        Energy kept when cropping each kernel, in (0, 1] (:func:`vrr.engine.blur.crop_kernel`).
     workers : int or None
         scipy.fft threads (−1: all cores).
     explain, progress : callable, optional

@@ -10,7 +10,7 @@ chromatic defocus ``−R(λ)`` (:func:`vrr.optics.chromatic.lca_defocus_d`)::
     ∇W(x, y) = ∇W_eye(x, y) + (A − 1/z + ΔD_lca(λ))·(x, y)        [mrad]
 
 so for pure defocus the displacement is ``ΔD·(x, y)``: the parallax of a thin lens. For each ray
-every layer of a :class:`~vrr.render.layers.LayeredScene` is displaced by its own slope — in pixels,
+every layer of a :class:`~vrr.scenes.layers.LayeredScene` is displaced by its own slope — in pixels,
 ``slope·1e-3 / pixel_pitch_rad``, in the patient's view (+x slope towards column 0, +y towards
 row 0) — the displaced layers are composited near over far with their alpha, and the rays'
 images are averaged (Stiles–Crawford weights when enabled). Layers whose depth is a map (a tilted
@@ -64,7 +64,7 @@ Speed: a 512² scene of three layers, 256 pupil points, one core-pair shared wit
 
 Plain RGB-D scenes
 ------------------
-A :class:`~vrr.render.scene.Scene` is rendered as one layer with a depth map. Across a depth
+A :class:`~vrr.scenes.scene.Scene` is rendered as one layer with a depth map. Across a depth
 discontinuity the fixed point has no solution (a hole: what lies behind is unknown) or two (a
 fold); the iteration stops after :data:`MAP_ITERATIONS` and the last iterate is shown, so near
 occlusion edges such a render is no ground truth — that is what layered scenes are for.
@@ -103,8 +103,8 @@ from vrr.optics.camera import ThinLens
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
 from vrr.optics.pupil import Rays, lens_rays
-from vrr.render.layers import Layer, LayeredScene
-from vrr.render.scene import Scene
+from vrr.scenes.layers import Layer, LayeredScene
+from vrr.scenes.scene import Scene
 
 #: How each ray's displaced image is read off the scene's pixels (module notes).
 INTERPOLATIONS = {
@@ -146,7 +146,7 @@ def _as_layered(layers, explain) -> LayeredScene:
     if isinstance(layers, Scene):
         line = ("scene: a plain RGB-D image, rendered as one layer (its visible surface): nothing "
                 "lies behind its occlusion edges, so they are no better than the input there; "
-                "build a vrr.render.layers.LayeredScene for a true reference")
+                "build a vrr.scenes.layers.LayeredScene for a true reference")
         warnings.warn(line, SingleLayerWarning, stacklevel=3)
         if explain is not None:
             explain(line)
@@ -173,7 +173,7 @@ def render_reference(layers, eye: Eye | None = None, *, pupil_mm, focus_m=None,
 
     Parameters
     ----------
-    layers : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
+    layers : vrr.scenes.layers.LayeredScene or vrr.scenes.scene.Scene
         The scene. A plain RGB-D ``Scene`` is rendered as its one visible layer (a
         :class:`SingleLayerWarning` and an ``explain`` line say so).
     eye : vrr.optics.eye.Eye, optional
@@ -259,7 +259,7 @@ def thin_lens(layers, *, aperture_mm, focus_m, n_pupil=256, interpolation="neare
 
     Parameters
     ----------
-    layers : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
+    layers : vrr.scenes.layers.LayeredScene or vrr.scenes.scene.Scene
         The scene (a plain Scene as one layer, with a warning).
     aperture_mm : float
         Aperture diameter, mm, > 0.
@@ -308,7 +308,7 @@ def reference(scene, optics, *, n_pupil: int = 256, interpolation: str = "neares
 
     Parameters
     ----------
-    scene : vrr.render.layers.LayeredScene or vrr.render.scene.Scene
+    scene : vrr.scenes.layers.LayeredScene or vrr.scenes.scene.Scene
         Layers for a true reference; a plain Scene is rendered as its one visible layer (with
         :class:`SingleLayerWarning`).
     optics : vrr.optics.camera.Optics

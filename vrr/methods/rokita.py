@@ -68,6 +68,7 @@ import numpy as np
 from scipy.ndimage import correlate1d
 
 from vrr.checks import number
+from vrr.engine.slicing import plan_slices
 from vrr.methods.common import (
     check_callables,
     check_optics,
@@ -77,7 +78,6 @@ from vrr.methods.common import (
     visible_scene,
 )
 from vrr.optics.camera import disc_kernel
-from vrr.render.slicing import plan_slices
 
 #: Per-axis variance of one binomial 3×3 pass, px².
 PASS_VARIANCE = 0.5
@@ -143,7 +143,7 @@ def rokita(scene, optics, *, step_d=None, explain: Callable | None = None,
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         The scene (a layered one is flattened first).
     optics : vrr.optics.camera.Optics
         Gives ΔD per pixel and the circle of confusion's diameter (only its size is used).

@@ -68,7 +68,7 @@ def shinya(scene, optics, *, n_slots: int = DEFAULT_SLOTS, seed: int = 0,
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         The scene (a layered one is flattened to its visible RGB-D image first).
     optics : vrr.optics.camera.Optics
         Gives ΔD per pixel and the lens samples (their displacement per diopter).

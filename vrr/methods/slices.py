@@ -1,8 +1,8 @@
 """Blurring by discrete depth (Barsky et al. 2003, §4), and ``simulate``: the patient's view.
 
 :func:`slices` cuts the scene into slices ``step_d`` apart in defocus ΔD
-(:mod:`vrr.render.slicing`), blurs each with the optics' kernel for its defocus and composites them
-by depth (:mod:`vrr.render.composite`). :func:`simulate` is that method with a measured eye
+(:mod:`vrr.engine.slicing`), blurs each with the optics' kernel for its defocus and composites them
+by depth (:mod:`vrr.engine.composite`). :func:`simulate` is that method with a measured eye
 (:class:`vrr.optics.eye_optics.EyeOptics`): the eye accommodates as a real one would (``A =
 clamp(best_focus + 1/focus_m, 0, amplitude)``, or ``accommodation_d`` sets A), each pixel at depth z
 has ``ΔD = A − 1/z``, and each slice is blurred with the eye's PSF for its defocus — its own
@@ -18,14 +18,14 @@ from collections.abc import Callable
 import numpy as np
 
 from vrr.checks import callables
+from vrr.engine.composite import render_slices
+from vrr.engine.tiles import render_tiled
 from vrr.errors import VrrInputError
 from vrr.methods.common import check_optics, visible_scene
 from vrr.methods.quality import describe, preset
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
-from vrr.render.composite import render_slices
-from vrr.render.scene import Scene
-from vrr.render.tiles import render_tiled
+from vrr.scenes.scene import Scene
 
 
 def slices(scene, optics, *, step_d: float = 0.125, occlusion_gap_d: float = 0.25,
@@ -36,7 +36,7 @@ def slices(scene, optics, *, step_d: float = 0.125, occlusion_gap_d: float = 0.2
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         The scene (a layered one is flattened first).
     optics : vrr.optics.camera.Optics
         Thin lens or eye (:class:`~vrr.optics.eye_optics.EyeOptics`: this is ``vrr.simulate``).
@@ -51,7 +51,7 @@ def slices(scene, optics, *, step_d: float = 0.125, occlusion_gap_d: float = 0.2
     max_memory_bytes : int, optional
         Budget for one slice's planes and one strip's FFT buffers, bytes.
     tile_px : int, optional
-        Render in tiles this many pixels a side (:func:`vrr.render.tiles.render_tiled`).
+        Render in tiles this many pixels a side (:func:`vrr.engine.tiles.render_tiled`).
     explain, progress : callable, optional
         ``explain(line)`` receives the plan; ``progress(done, total)`` after each slice.
 
@@ -100,7 +100,7 @@ def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
 
     Parameters
     ----------
-    scene : vrr.render.scene.Scene or vrr.render.layers.LayeredScene
+    scene : vrr.scenes.scene.Scene or vrr.scenes.layers.LayeredScene
         Linear RGB (or one channel), depth in metres, pixel pitch in radians.
     eye : vrr.optics.eye.Eye, vrr.optics.eye_optics.EyeOptics or None
         The measured eye (default: aberration-free, data at 555 nm) with the eye options below,

@@ -145,7 +145,7 @@ class Optics(ABC):
         return MAX_BIN_STEP_D
 
     def kernel_for(self, pixel_pitch_rad, *, channels: int = 3) -> Callable:
-        """``kernel_for(slice_defocus_d, channel)`` for :func:`vrr.render.composite.render_slices`.
+        """``kernel_for(slice_defocus_d, channel)`` for :func:`vrr.engine.composite.render_slices`.
 
         ``channels``: the scene's channel count (1 or 3), which decides the shared kernel.
         """

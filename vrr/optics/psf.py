@@ -653,7 +653,7 @@ class _FieldView:
 class KernelBank:
     """Rendering kernels per slice: each channel's patient-view PSF at one defocus, cached.
 
-    A callable ``bank(defocus_d, channel)`` for :func:`vrr.render.composite.render_slices`: the
+    A callable ``bank(defocus_d, channel)`` for :func:`vrr.engine.composite.render_slices`: the
     wavelengths of a :class:`PsfBank` weighted into channels (``weights``: channels ×
     wavelengths, rows summing to 1), float32, computed on the first request for a slice and kept.
     One PsfBank serves every slice, so each wavelength's pupil function is built once and a slice

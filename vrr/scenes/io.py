@@ -20,7 +20,7 @@ Scene metadata
 --------------
 :data:`FOV_ATTRIBUTE` (``"vrr:fov_deg"``, a float header attribute) records a scene's
 horizontal field of view in degrees; :func:`write_exr_rgbz` writes it and
-:func:`vrr.render.scene.load_scene` reads it.
+:func:`vrr.scenes.scene.load_scene` reads it.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The strip scheduler: slices' strips of rows blurred on all cores, handed back in depth order.
 
-The compositing maths (:mod:`vrr.render.composite`) asks for each layer's strips in turn; this
+The compositing maths (:mod:`vrr.engine.composite`) asks for each layer's strips in turn; this
 module keeps the cores busy meanwhile. Work goes out in units: a layer's planes (the fill of its
 hidden parts), then its strips, each blurred on one core by FFT (overlap-add: the strips' blurs
 sum to the layer's). Strips run ``threads`` at a time, those of the next layers too, and come

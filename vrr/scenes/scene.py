@@ -27,7 +27,7 @@ Missing-depth policy
 Field of view
 -------------
 Taken from ``fov_deg``, else ``focal_px`` (the centre pixel spans ``1/focal_px`` rad), else the
-file's :data:`vrr.render.io.FOV_ATTRIBUTE` header attribute (``vrr:fov_deg``), else it is an error.
+file's :data:`vrr.scenes.io.FOV_ATTRIBUTE` header attribute (``vrr:fov_deg``), else it is an error.
 The pixel pitch is ``2·tan(FOV/2)/width`` radians (ARCHITECTURE.md).
 """
 
@@ -43,7 +43,7 @@ from scipy import ndimage
 
 from vrr import color
 from vrr.errors import VrrInputError
-from vrr.render.io import FOV_ATTRIBUTE, read_image
+from vrr.scenes.io import FOV_ATTRIBUTE, read_image
 
 #: Calibration of scikit-image's down-sampled (500×741) Middlebury 2014 Motorcycle pair, from
 #: ``skimage.data.stereo_motorcycle``'s docstring.
@@ -103,7 +103,7 @@ class Scene:
         bad = ~_valid_depth(depth)
         if bad.any():
             raise VrrInputError(f"`depth_m` has {int(bad.sum())} NaN or non-positive values; "
-                                "fill them first (vrr.render.scene.fill_missing_depth)")
+                                "fill them first (vrr.scenes.scene.fill_missing_depth)")
         self.depth_m = depth
         pitch = float(self.pixel_pitch_rad)
         if not (math.isfinite(pitch) and pitch > 0):

@@ -4,7 +4,7 @@ A :class:`LayeredScene` holds what an RGB-D image cannot: every layer in full, i
 hidden behind nearer ones, so a renderer that looks past an occluder's edge (a large pupil sees
 around it) finds what is really there. It is the input of the ground-truth reference renderer
 (:mod:`vrr.methods.reference`); :meth:`LayeredScene.flatten` turns it into the visible RGB-D
-:class:`~vrr.render.scene.Scene` that every fast method takes, so both can render the same scene.
+:class:`~vrr.scenes.scene.Scene` that every fast method takes, so both can render the same scene.
 
 Conventions
 -----------
@@ -16,7 +16,7 @@ Conventions
 - Layers go near to far: wherever two layers are both present (alpha > 0) the earlier one is not
   farther (checked). Compositing is "over" in that order; whatever no layer covers is black (no
   light), so give a farthest layer that is opaque everywhere for a closed world.
-- The pixel pitch is radians per pixel at the centre, as for :class:`~vrr.render.scene.Scene`.
+- The pixel pitch is radians per pixel at the centre, as for :class:`~vrr.scenes.scene.Scene`.
 
 Builders: :func:`texture` (scikit-image's pictures, resized and decoded to linear light),
 :func:`plane`, :func:`tilted_plane`, :func:`occluder`, :func:`bar`, :func:`layered_scene`.
@@ -41,7 +41,7 @@ import numpy as np
 from vrr import color
 from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
-from vrr.render.scene import Scene, check_colour, pitch_from_fov
+from vrr.scenes.scene import Scene, check_colour, pitch_from_fov
 
 #: Value of the ``format`` entry of a saved layered scene.
 FILE_FORMAT = "vrr-layers-1"
@@ -186,7 +186,7 @@ class LayeredScene:
             raise VrrInputError("`layers` must hold at least one Layer; got none")
         for i, layer in enumerate(layers):
             if not isinstance(layer, Layer):
-                raise VrrInputError(f"`layers[{i}]` must be a vrr.render.layers.Layer; got "
+                raise VrrInputError(f"`layers[{i}]` must be a vrr.scenes.layers.Layer; got "
                                     f"{type(layer).__name__}")
         shape, channels = layers[0].shape, layers[0].channels
         for i, layer in enumerate(layers[1:], start=1):
@@ -221,7 +221,7 @@ class LayeredScene:
 
     @classmethod
     def from_scene(cls, scene: Scene) -> LayeredScene:
-        """The visible surface of an RGB-D :class:`~vrr.render.scene.Scene` as one opaque layer.
+        """The visible surface of an RGB-D :class:`~vrr.scenes.scene.Scene` as one opaque layer.
 
         Nothing lies behind it: where a blurred edge would reveal a hidden part, there is none.
         """

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from vrr.checks import count
-from vrr.render.blur import crop_kernel
-from vrr.render.composite import render_slices
-from vrr.render.slicing import plan_slices
+from vrr.engine.blur import crop_kernel
+from vrr.engine.composite import render_slices
+from vrr.engine.slicing import plan_slices
 
 #: How far, in kernel radii, a rendered pixel can depend on the scene: its own blur, the blur of
 #: the layers that show through a blurred occluder, and the reconstruction behind it.
@@ -20,7 +20,7 @@ TILE_REACH_RADII = 3
 
 def render_tiled(rgb, defocus_d, kernel_for, *, tile_px, step_d=0.125, shared_kernel=False,
                  crop_energy=0.999, progress=None, explain=None, **kwargs):
-    """:func:`vrr.render.composite.render_slices` over tiles with an overlap that covers its reach.
+    """:func:`vrr.engine.composite.render_slices` over tiles with an overlap that covers its reach.
 
     Each tile of ``tile_px``² pixels is rendered with a margin of ``TILE_REACH_RADII`` times the
     largest cropped kernel radius of the whole scene's slices (the same kernels everywhere), and
@@ -31,7 +31,7 @@ def render_tiled(rgb, defocus_d, kernel_for, *, tile_px, step_d=0.125, shared_ke
     Parameters
     ----------
     rgb, defocus_d, kernel_for, step_d, shared_kernel, crop_energy, kwargs
-        As for :func:`vrr.render.composite.render_slices`.
+        As for :func:`vrr.engine.composite.render_slices`.
     tile_px : int
         Tile side, pixels (≥ 1).
     """

@@ -6,7 +6,7 @@ weights, filled in where the slice is hidden), blurred by its kernel B_k; slices
 coverage), closer ones blend, and the image is the normalised sum
 ``R = Σ_k V_k·B_k(α_k·c) / Σ_k V_k·B_k(α_k)``: no halos at in-focus occluders, no seams between
 slices, a uniform world stays uniform. The strips of each slice are blurred by
-:mod:`vrr.render.strips`. Why this formulation, its measured trade-offs (the occlusion gap, the
+:mod:`vrr.engine.strips`. Why this formulation, its measured trade-offs (the occlusion gap, the
 fill of hidden parts, borders, memory): docs/compositing.md.
 
 References
@@ -27,10 +27,10 @@ import numpy as np
 import scipy.fft
 from scipy.ndimage import distance_transform_edt
 
+from vrr.engine import blur
+from vrr.engine.slicing import DEPTH_ORDERS, Slice, plan_slices
+from vrr.engine.strips import StripScheduler, thread_count
 from vrr.errors import VrrInputError
-from vrr.render import blur
-from vrr.render.slicing import DEPTH_ORDERS, Slice, plan_slices
-from vrr.render.strips import StripScheduler, thread_count
 
 #: The most a callback's kernel sum may differ from 1 (a PSF renormalised in float32 is well
 #: within it; anything more is a kernel that was not normalised).
@@ -82,7 +82,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     step_d : float
         Slice spacing, diopters.
     depth_order : str
-        How ΔD maps to distance, a key of :data:`vrr.render.slicing.DEPTH_ORDERS` ("descending":
+        How ΔD maps to distance, a key of :data:`vrr.engine.slicing.DEPTH_ORDERS` ("descending":
         larger ΔD is farther).
     occlusion_gap_d : float
         Depth difference, diopters (≥ 0), beyond which a nearer slice occludes a farther one;
@@ -199,7 +199,7 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         return [(c, colour, cover, excess if excess is None else np.add(excess, cover, out=excess))
                 for c, colour, cover, excess in parts]
 
-    # The strips are blurred ahead on all cores (vrr.render.strips) and composited here, near
+    # The strips are blurred ahead on all cores (vrr.engine.strips) and composited here, near
     # to far, in order.
     flight = 4 * height * width * channels  # bytes of strips in flight: about one RGB frame
     with StripScheduler(order, planes_of, strip_of, threads=threads,
