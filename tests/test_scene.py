@@ -404,3 +404,18 @@ def test_one_pixel_scene(tmp_path):
 def test_missing_scene_file(tmp_path):
     with pytest.raises(VrrInputError, match=r"nope\.exr.*no such file"):
         load_scene(tmp_path / "nope.exr", fov_deg=40)
+
+
+def test_resized_keeps_the_field_of_view_the_mean_colour_and_only_real_depths():
+    h, w = 40, 60
+    rgb = np.zeros((h, w, 3), np.float32)
+    rgb[:, ::2] = 1.0  # a grating: its mean (0.5) survives shrinking, not its samples
+    depth = np.where(np.arange(w)[None, :] < 25, 0.5, 4.0) * np.ones((h, 1))
+    s = scene_from_arrays(rgb, depth, fov_deg=10.0)
+    small = s.resized(width=15)
+    assert small.rgb.shape == (10, 15, 3)
+    assert small.fov_deg == pytest.approx(s.fov_deg, rel=1e-12)
+    np.testing.assert_allclose(small.rgb.mean(), 0.5, atol=0.02)
+    assert set(np.unique(small.depth_m)) <= {0.5, 4.0}  # no surface invented between them
+    with pytest.raises(VrrInputError, match="width"):
+        s.resized(width=0)

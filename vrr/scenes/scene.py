@@ -42,6 +42,7 @@ import numpy as np
 from scipy import ndimage
 
 from vrr import color
+from vrr.checks import count
 from vrr.errors import VrrInputError
 from vrr.scenes.io import FOV_ATTRIBUTE, read_image
 
@@ -134,6 +135,27 @@ class Scene:
     def fov_deg(self) -> float:
         """Horizontal field of view, degrees: ``2·atan(pitch·width/2)``."""
         return math.degrees(2.0 * math.atan(self.pixel_pitch_rad * self.width / 2.0))
+
+    def resized(self, *, width: int) -> Scene:
+        """The same scene and field of view, ``width`` pixels across (height in proportion).
+
+        Colour is resampled in linear light with anti-aliasing (each new pixel about the mean
+        over its area when shrinking); depth is taken from the nearest source pixel, since
+        averaging depths across an occlusion edge would invent surfaces in between. The pitch
+        (rad) scales by the old width over the new, which keeps ``2·tan(FOV/2)``.
+        """
+        from skimage.transform import resize
+
+        new_w = count(width, "width")
+        new_h = max(1, round(self.height * new_w / self.width))
+        rgb = resize(self.rgb, (new_h, new_w, self.rgb.shape[2]), order=1,
+                     anti_aliasing=new_w < self.width, preserve_range=True)
+        depth = resize(self.depth_m, (new_h, new_w), order=0, anti_aliasing=False,
+                       preserve_range=True)
+        filled = None if self.filled is None else resize(
+            self.filled, (new_h, new_w), order=0, anti_aliasing=False).astype(bool)
+        return Scene(np.clip(rgb, 0.0, None), depth,
+                     self.pixel_pitch_rad * self.width / new_w, self.encoding, self.name, filled)
 
 
 # --------------------------------------------------------------------------------------------
