@@ -36,7 +36,7 @@ import scipy.fft as sfft
 from skimage import data, transform
 
 from vrr.color import CHANNEL_WAVELENGTHS_NM, srgb_channel_weights
-from vrr.engine.composite import render_slices
+from vrr.engine.composite import render_slices, transform_plan
 from vrr.engine.slicing import plan_slices
 from vrr.engine.tiles import render_tiled
 from vrr.optics.eye import Eye
@@ -148,27 +148,14 @@ def fft_floor(rgb, dmap, bank, step_d, workers, crop_energy=0.999):
 
 def vrr_transforms(rgb, dmap, bank, step_d, crop_energy=0.999, gap_d=0.25):
     """Plane transforms (forward, inverse, kernel spectra) vrr's compositing does and their
-    volume in grid pixels, from its own layer plan (vrr.engine.composite internals); with the list
-    of
-    (grid, forward, inverse) per strip, to time them alone."""
-    from vrr.engine.composite import _blurred_channels, _plan_layers, _size_fft
-
-    plan = plan_slices(dmap, step_d=step_d)
-    h, w, nc = rgb.shape
-    gap_steps = max(gap_d / step_d, 1.0) * (1 + 1e-9) + 1e-9
-    layers = _plan_layers(plan.far_to_near("descending"), bank, False, nc, crop_energy, (h, w),
-                          1, gap_steps)
+    volume in grid pixels, from its own plan (vrr.engine.composite.transform_plan); with the
+    list of (grid, forward, inverse) per strip, to time them alone."""
     count = volume = 0
     jobs = []
-    for layer in layers:
-        _size_fft(layer, nc, False)
-        if layer.fft_shape is None:
-            continue
-        soft = len(_blurred_channels(layer, nc, False))
-        strips = len(layer.strips)
-        occl = 1 if layer.occludes else 0
-        forward, inverse = soft + 1 + occl, soft * (2 + occl)
-        kernels = 0.5 * soft  # once per layer
+    for layer in transform_plan(rgb, dmap, bank, step_d=step_d, crop_energy=crop_energy,
+                                occlusion_gap_d=gap_d):
+        strips, forward, inverse = layer.strips, layer.forward, layer.inverse
+        kernels = 0.5 * layer.kernel_spectra  # once per layer, half a transform each
         grid = layer.fft_shape[0] * layer.fft_shape[1]
         count += (forward + inverse) * strips + kernels
         volume += ((forward + inverse) * strips + kernels) * grid

@@ -6,7 +6,6 @@ import scipy.fft
 import scipy.signal
 
 import vrr.engine.blur as vblur
-import vrr.engine.composite as vcomposite
 from vrr.engine.blur import (
     SpectrumCache,
     crop_kernel,
@@ -383,9 +382,6 @@ def test_occluder_coverage_is_kept_to_its_16_bit_step():
                         shared_kernel=True, crop_energy=1.0)
     expected = 1 - edge_blur(mask, disc(6))
     assert np.abs(out[..., 0] - expected).max() < 0.5 / 65535 + 2e-6  # half a step
-    assert vcomposite.COVERAGE_STEPS == 65535
-    np.testing.assert_array_equal(vcomposite._coverage(np.float32([0, 1, 1.2, -1e-7])),
-                                  [0, 65535, 65535, 0])
 
 
 @pytest.mark.parametrize("bar_d", [-1.0, -1.0 + 1e-7])
@@ -457,11 +453,9 @@ def test_cropped_boxes_give_the_frame_sized_result(monkeypatch):
     def kernel(d, c):
         return disc(int(min(12, abs(d) * 5)))
 
-    boxed = [render_slices(rgb, d, kernel) for rgb, d in cases]
-    monkeypatch.setattr(vcomposite, "_grow", lambda box, margin, frame: (0, frame[0], 0,
-                                                                             frame[1]))
-    for (rgb, d), out in zip(cases, boxed, strict=True):
-        np.testing.assert_allclose(out, render_slices(rgb, d, kernel), atol=1e-5)
+    for rgb, d in cases:
+        np.testing.assert_allclose(render_slices(rgb, d, kernel),
+                                   render_slices(rgb, d, kernel, boxes="frame"), atol=1e-5)
 
 
 def test_split_pixels_composite_to_their_colour_with_identity_kernels():

@@ -1,4 +1,6 @@
-"""Occlusion-aware compositing of blurred depth slices: Barsky et al.'s blurring by discrete depth.
+"""Occlusion-aware compositing of blurred depth slices (long: one algorithm over one state).
+
+Barsky et al.'s blurring by discrete depth.
 
 Each slice k is a premultiplied layer (colour α_k·c, weight α_k: the pixels' interpolation
 weights, filled in where the slice is hidden), blurred by its kernel B_k; slices more than
@@ -27,6 +29,7 @@ import numpy as np
 import scipy.fft
 from scipy.ndimage import distance_transform_edt
 
+from vrr.checks import callables, choice, fraction, number
 from vrr.engine import blur
 from vrr.engine.slicing import DEPTH_ORDERS, Slice, plan_slices
 from vrr.engine.strips import StripScheduler, thread_count
@@ -62,11 +65,18 @@ class _Layer:
         return 2 if self.occludes else 1
 
 
+#: Working boxes of the slices: "tight" (each slice's box grown only as far as hidden content
+#: can show: the default) or "frame" (every slice over the whole frame: slower, and the reference
+#: the tight boxes are tested against).
+BOXES = ("tight", "frame")
+
+
 def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125,
                   depth_order: str = "descending", occlusion_gap_d: float = 0.25,
                   shared_kernel: bool = False, crop_energy: float = 0.999,
                   workers: int | None = None, max_memory_bytes: int | None = None,
-                  progress: Callable | None = None, explain: Callable | None = None) -> np.ndarray:
+                  progress: Callable | None = None, explain: Callable | None = None,
+                  boxes: str = "tight") -> np.ndarray:
     """The image as seen: each depth slice blurred by its kernel, composited by depth.
 
     Parameters
@@ -102,6 +112,8 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         Called after each slice is composited.
     explain : callable ``(line: str)`` or None
         Given the plan line by line: slices used and skipped, pixel counts, kernel and box sizes.
+    boxes : {'tight', 'frame'}
+        Each slice's working box (:data:`BOXES`); the result is the same to float32 round-off.
 
     Returns
     -------
@@ -115,51 +127,21 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
         strips exceed ``max_memory_bytes``; raised before any blurring starts.
     """
     image, defocus = _check_inputs(rgb, defocus_d)
-    if not callable(kernel_for):
-        raise VrrInputError(f"`kernel_for` must be callable; got {kernel_for!r}")
-    for name, fn in (("progress", progress), ("explain", explain)):
-        if fn is not None and not callable(fn):
-            raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
-    energy = _number(crop_energy)
-    if not 0 < energy <= 1:
-        raise VrrInputError(f"`crop_energy` must be a fraction in (0, 1]; got {crop_energy!r}")
-    gap = _number(occlusion_gap_d)
-    if not (np.isfinite(gap) and gap >= 0):
-        raise VrrInputError(f"`occlusion_gap_d` must be a finite number of diopters ≥ 0; got "
-                            f"{occlusion_gap_d!r}")
-    if max_memory_bytes is not None and not _number(max_memory_bytes) > 0:
-        raise VrrInputError(f"`max_memory_bytes` must be a positive number of bytes or None; "
-                            f"got {max_memory_bytes!r}")
-    if depth_order not in DEPTH_ORDERS:
-        raise VrrInputError(f"`depth_order` must be one of "
-                            f"{', '.join(repr(k) for k in DEPTH_ORDERS)}; got {depth_order!r}")
-    thread_count(workers, 1)  # checks `workers` before any kernel is asked for
-
-    plan = plan_slices(defocus, step_d=step_d)
+    plan, layers, gap_steps, sign = _planned(
+        image, defocus, kernel_for, step_d=step_d, depth_order=depth_order,
+        occlusion_gap_d=occlusion_gap_d, shared_kernel=shared_kernel, crop_energy=crop_energy,
+        workers=workers, max_memory_bytes=max_memory_bytes, boxes=boxes)
+    callables(progress=progress, explain=explain)
     height, width, channels = image.shape
-    far_to_near = plan.far_to_near(depth_order)
-    # Farness in steps: larger is farther. Slices more than `gap_steps` apart occlude.
-    sign = 1 if depth_order == "descending" else -1
-    gap_steps = max(gap / plan.step_d, 1.0) * (1 + 1e-9) + 1e-9
-    layers = _plan_layers(far_to_near, kernel_for, shared_kernel, channels, energy,
-                          (height, width), sign, gap_steps)
-    for layer in layers:
-        _size_fft(layer, channels, shared_kernel, max_memory_bytes)
-        if max_memory_bytes is not None and layer.fft_bytes > max_memory_bytes:
-            sl = layer.slice
-            raise VrrInputError(
-                f"slice ΔD {sl.defocus_d:+.3f} D needs about {layer.fft_bytes / 1e6:.3g} MB for "
-                f"its planes and FFT buffers even in strips of {layer.strip_rows} rows, more "
-                f"than the budget of {max_memory_bytes / 1e6:.3g} MB (`--max-memory-gb`); raise "
-                f"`--max-memory-gb`, render in tiles (`--tile-px`) or lower the resolution")
     if explain is not None:
-        for line in _explain_lines(plan, layers, depth_order, energy, max(gap, plan.step_d)):
+        gap = max(float(occlusion_gap_d), plan.step_d)
+        for line in _explain_lines(plan, layers, depth_order, float(crop_energy), gap):
             explain(line)
 
     # Each pixel's farthest slice (in farness steps): slice m is hidden at a pixel whose farthest
     # slice is more than the gap nearer than m.
     farthest = plan.grid.farthest(sign, np.empty((height, width), plan.grid.below.dtype))
-    del plan, far_to_near
+    del plan
 
     # Accumulators, channel planes first. Weights and occluder coverages are per channel (each
     # channel's kernel spreads them differently) unless one kernel serves every channel. The
@@ -263,6 +245,80 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
     return np.ascontiguousarray(np.moveaxis(total, 0, -1))
 
 
+def _planned(image, defocus, kernel_for, *, step_d, depth_order, occlusion_gap_d, shared_kernel,
+             crop_energy, workers, max_memory_bytes, boxes):
+    """Check the options, plan the slices and their layers (kernels, boxes, strips)."""
+    if not callable(kernel_for):
+        raise VrrInputError(f"`kernel_for` must be callable; got {kernel_for!r}")
+    energy = fraction(crop_energy, "crop_energy")
+    gap = number(occlusion_gap_d, "occlusion_gap_d", "diopters", positive=False)
+    if max_memory_bytes is not None:
+        number(max_memory_bytes, "max_memory_bytes", "bytes (or None)")
+    choice(depth_order, "depth_order", DEPTH_ORDERS)
+    choice(boxes, "boxes", BOXES)
+    thread_count(workers, 1)  # checks `workers` before any kernel is asked for
+
+    plan = plan_slices(defocus, step_d=step_d)
+    height, width, channels = image.shape
+    far_to_near = plan.far_to_near(depth_order)
+    # Farness in steps: larger is farther. Slices more than `gap_steps` apart occlude.
+    sign = 1 if depth_order == "descending" else -1
+    gap_steps = max(gap / plan.step_d, 1.0) * (1 + 1e-9) + 1e-9
+    layers = _plan_layers(far_to_near, kernel_for, shared_kernel, channels, energy,
+                          (height, width), sign, gap_steps, boxes == "frame")
+    for layer in layers:
+        _size_fft(layer, channels, shared_kernel, max_memory_bytes)
+        if max_memory_bytes is not None and layer.fft_bytes > max_memory_bytes:
+            sl = layer.slice
+            raise VrrInputError(
+                f"slice ΔD {sl.defocus_d:+.3f} D needs about {layer.fft_bytes / 1e6:.3g} MB for "
+                f"its planes and FFT buffers even in strips of {layer.strip_rows} rows, more "
+                f"than the budget of {max_memory_bytes / 1e6:.3g} MB (`--max-memory-gb`); raise "
+                f"`--max-memory-gb`, render in tiles (`--tile-px`) or lower the resolution")
+    return plan, layers, gap_steps, sign
+
+
+@dataclass(frozen=True)
+class LayerTransforms:
+    """What one slice's blur costs: its strips' FFT grid and how many planes go each way.
+
+    ``forward``: planes transformed per strip (the blurred colours, the weight, and for an
+    occluding slice its excess coverage); ``inverse``: planes transformed back per strip;
+    ``kernel_spectra``: kernels transformed (once per slice, about half a transform each).
+    """
+
+    defocus_d: float
+    fft_shape: tuple[int, int]
+    strips: int
+    forward: int
+    inverse: int
+    kernel_spectra: int
+
+
+def transform_plan(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125,
+                   depth_order: str = "descending", occlusion_gap_d: float = 0.25,
+                   shared_kernel: bool = False, crop_energy: float = 0.999,
+                   max_memory_bytes: int | None = None) -> list[LayerTransforms]:
+    """The transforms :func:`render_slices` would do with these arguments, slice by slice
+    (benchmarks/simulate.py times them alone: the lower bound of the method). Slices whose
+    kernels are all 1×1 need none and are left out."""
+    image, defocus = _check_inputs(rgb, defocus_d)
+    _, layers, _, _ = _planned(
+        image, defocus, kernel_for, step_d=step_d, depth_order=depth_order,
+        occlusion_gap_d=occlusion_gap_d, shared_kernel=shared_kernel, crop_energy=crop_energy,
+        workers=None, max_memory_bytes=max_memory_bytes, boxes="tight")
+    channels = image.shape[2]
+    out = []
+    for layer in layers:
+        if layer.fft_shape is None:
+            continue
+        soft = len(_blurred_channels(layer, channels, shared_kernel))
+        occl = 1 if layer.occludes else 0
+        out.append(LayerTransforms(layer.slice.defocus_d, layer.fft_shape, len(layer.strips),
+                                   soft + 1 + occl, soft * (2 + occl), soft))
+    return out
+
+
 #: Occluder coverage is stored in steps of 1/COVERAGE_STEPS (uint16): at most 7.6·10⁻⁶ from
 #: its float value, far below what a visible occluder edge needs, and 0 and 1 exact. (Rounding
 #: each strip's share on its own instead would let a sum of 1 fall a few steps short where
@@ -361,13 +417,6 @@ def _overlap(box, other):
             (slice(r0 - box[0], r1 - box[0]), slice(c0 - box[2], c1 - box[2])))
 
 
-def _number(value) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return float("nan")
-
-
 def _check_inputs(rgb, defocus_d) -> tuple[np.ndarray, np.ndarray]:
     image = np.asarray(rgb)
     if image.ndim != 3 or image.shape[2] not in (1, 3) or image.shape[0] * image.shape[1] == 0:
@@ -389,7 +438,7 @@ def _check_inputs(rgb, defocus_d) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
-                 gap_steps) -> list[_Layer]:
+                 gap_steps, whole_frame=False) -> list[_Layer]:
     """Ask for and crop each active slice's kernels; choose its working and output boxes."""
     height, width = frame
     layers = []
@@ -424,7 +473,8 @@ def _plan_layers(far_to_near, kernel_for, shared, channels, energy, frame, sign,
         near = ((bq[:, 0] - reach < b[1]) & (bq[:, 1] + reach > b[0])
                 & (bq[:, 2] - reach < b[3]) & (bq[:, 3] + reach > b[2]))
         margin = int(reach[near].max()) if near.any() else 0
-        work = _grow(tuple(int(v) for v in b), margin, frame)
+        work = (0, height, 0, width) if whole_frame else _grow(tuple(int(v) for v in b), margin,
+                                                                 frame)
         r = layer.radius
         layer.work, layer.margin = work, margin
         layer.out = _grow(work, r, frame)

@@ -1,4 +1,4 @@
-"""Ground-truth reference renderer: accumulation over the pupil (distributed ray tracing).
+"""The ground-truth reference: accumulation over the pupil (long: flat and mapped layers).
 
 Haeberli and Akeley's accumulation buffer, Cook et al.'s distributed ray tracing: the image the
 eye forms is the average, over rays through many pupil points, of what each ray sees. A ray

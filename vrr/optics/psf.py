@@ -1,4 +1,4 @@
-"""Point-spread functions of an aberrated pupil, computed straight onto the requested pixel grid.
+"""PSFs of an aberrated pupil on the requested pixel grid (long: PSFs and banks share one plan).
 
 Recipe (ISETBio's ``wvfComputePSF``, see the README): pupil function ``P = A·exp(−2πi·W/λ)``
 sampled with row 0 = +y, PSF = |forward DFT of P|², array centre at pixel ``(N//2, N//2)``. So a

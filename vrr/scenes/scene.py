@@ -1,4 +1,4 @@
-"""Scenes: linear colour, depth in metres along the optical axis, and the angular pixel pitch.
+"""Scenes: linear colour, depth in metres, angular pixel pitch (long: a loader per format).
 
 Loaders
 -------
