@@ -2,7 +2,7 @@
 
 Haeberli and Akeley's accumulation buffer, Cook et al.'s distributed ray tracing: the image the
 eye forms is the average, over rays through many pupil points, of what each ray sees. A ray
-through the pupil point (x, y) (mm, pupil axes of ARCHITECTURE.md) lands displaced by the
+through the pupil point (x, y) (mm, pupil axes of docs/conventions.md) lands displaced by the
 wavefront slope ``∇W(x, y)`` (µm/mm = mrad), where W is the eye's own aberration plus the
 defocus of the object the ray comes from, ``ΔD = A − 1/z`` (D), plus, per wavelength, the
 chromatic defocus ``−R(λ)`` (:func:`vrr.optics.chromatic.lca_defocus_d`)::
@@ -43,7 +43,7 @@ A pixel of the scene is a little square of uniform radiance. Gathering each ray'
 *nearest* pixel samples that piecewise-constant scene exactly at the output pixel's centre, so
 the average over the pupil converges to the convolution with the geometric PSF integrated over
 the pixel (PSF ⊛ pixel box at integer offsets) — the pixel-integrated kernel convention of
-ARCHITECTURE.md that the fast engine's PSFs follow. ``interpolation='bilinear'`` integrates the
+docs/conventions.md that the fast engine's PSFs follow. ``interpolation='bilinear'`` integrates the
 displaced scene over the output pixel instead: smoother at few samples and faster to converge,
 but it blurs by one more pixel box (PSF ⊛ box ⊛ box, an extra 1/12 px² of variance per axis),
 which biases comparisons with the fast engine near focus. Fourier shifts were not chosen: they

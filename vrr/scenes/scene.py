@@ -28,7 +28,7 @@ Field of view
 -------------
 Taken from ``fov_deg``, else ``focal_px`` (the centre pixel spans ``1/focal_px`` rad), else the
 file's :data:`vrr.scenes.io.FOV_ATTRIBUTE` header attribute (``vrr:fov_deg``), else it is an error.
-The pixel pitch is ``2·tan(FOV/2)/width`` radians (ARCHITECTURE.md).
+The pixel pitch is ``2·tan(FOV/2)/width`` radians (docs/conventions.md).
 """
 
 from __future__ import annotations
