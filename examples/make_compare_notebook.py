@@ -1,14 +1,42 @@
 """Write examples/compare_methods.ipynb (unexecuted); run it with Jupyter or nbclient.
 
-Usage: ``python examples/make_compare_notebook.py [--force]``. The notebook is kept as code here so
-its cells are reviewed like code; tests/test_notebook.py executes the committed notebook.
+Usage::
+
+    python examples/make_compare_notebook.py --force      # rewrite the notebook from CELLS
+    python examples/make_compare_notebook.py --figures    # rewrite examples/figures/*.png
+
+The notebook is kept as code here so its cells are reviewed like code, and it is committed
+without outputs (nothing in it changes from run to run); tests/test_notebook.py checks that the
+committed notebook is what this script writes, and executes it. Needs nbformat; ``--figures``
+also nbclient, ipykernel and matplotlib (``pip install -e ".[notebook]"``).
+
+The notebook reads these environment variables:
+
+``VRR_ROOT``
+    The vrr checkout (it reads ``wavefronts/`` there). Default: the first folder holding
+    ``wavefronts/`` and ``pyproject.toml``, going up from the working directory, else the
+    checkout ``vrr`` was imported from. Paths never depend on the working directory otherwise.
+``VRR_FIGURES``
+    The folder the PNG figures are written to. Default: ``<tmp>/vrr-compare-figures``
+    (``tempfile.gettempdir()``), outside the repository, so a run leaves ``git status`` as it
+    was.
+``VRR_WRITE_FIGURES=1``
+    Write the figures to the tracked ``examples/figures/`` instead, replacing them (what
+    ``--figures`` does, at the default sizes). Not together with ``VRR_FIGURES``.
+``VRR_NOTEBOOK_SIZE``, ``VRR_NOTEBOOK_RAYS``
+    Image side in pixels (default 128) and the reference's lens samples (default 128); the tests
+    use 64 and 48.
 """
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 import nbformat
+
+HERE = Path(__file__).resolve().parent
+NOTEBOOK = HERE / "compare_methods.ipynb"
 
 CELLS = [
     ("md", """# The survey's image-based methods side by side
@@ -21,35 +49,72 @@ compared on the same scene and the same optics, against a ground-truth reference
 
 Scenes: the survey's Figure 4 (a focused black line in front of a defocused textured
 background) and its reverse, a tilted plane, and the Middlebury motorcycle.
-Figures are written as PNG to `$VRR_FIGURES` (default `examples/figures`)."""),
+
+The notebook runs from any working directory. It finds the vrr checkout from `$VRR_ROOT`, else
+by going up from the working directory to the folder holding `wavefronts/` and
+`pyproject.toml`, else where `vrr` was imported from. Figures are written as PNG to
+`$VRR_FIGURES`, by default a folder in the system's temporary directory (printed below), so
+running it leaves the repository as it was; `VRR_WRITE_FIGURES=1` replaces the tracked
+`examples/figures/` instead. `$VRR_NOTEBOOK_SIZE` and `$VRR_NOTEBOOK_RAYS` set the image side
+and the reference's lens samples (default 128 each)."""),
     ("code", """import os
+import tempfile
 from pathlib import Path
 
+import vrr
+from vrr.methods.compare import figure
 from vrr.scenes import layers as L
-from vrr.methods.compare import compare, figure
-from vrr.optics.eye import Eye
-from vrr.optics.camera import ThinLens
-from vrr.optics.eye_optics import EyeOptics
-from vrr.scenes.scene import demo_scene
 
-FIGURES = Path(os.environ.get("VRR_FIGURES", "examples/figures"))
+
+def repo_root():
+    \"\"\"The vrr checkout: $VRR_ROOT, else the first folder up from the working directory
+    holding wavefronts/ and pyproject.toml, else the checkout vrr was imported from.\"\"\"
+    if os.environ.get("VRR_ROOT"):
+        candidates = [Path(os.environ["VRR_ROOT"]).expanduser().resolve()]
+    else:
+        here = Path.cwd().resolve()
+        candidates = [here, *here.parents, Path(vrr.__file__).resolve().parent.parent]
+    for folder in candidates:
+        if (folder / "wavefronts").is_dir() and (folder / "pyproject.toml").is_file():
+            return folder
+    raise FileNotFoundError(
+        f"no vrr checkout (a folder holding wavefronts/ and pyproject.toml) in "
+        f"{[str(c) for c in candidates]}; set VRR_ROOT to the repository")
+
+
+def figures_folder(root):
+    \"\"\"$VRR_FIGURES, else examples/figures if VRR_WRITE_FIGURES=1, else a temporary folder.\"\"\"
+    chosen, tracked = os.environ.get("VRR_FIGURES"), os.environ.get("VRR_WRITE_FIGURES") == "1"
+    if chosen and tracked:
+        raise ValueError("set VRR_FIGURES or VRR_WRITE_FIGURES=1, not both")
+    if chosen:
+        return Path(chosen).expanduser().resolve()
+    if tracked:
+        return root / "examples" / "figures"  # the committed figures, replaced
+    return Path(tempfile.gettempdir()) / "vrr-compare-figures"
+
+
+ROOT = repo_root()
+FIGURES = figures_folder(ROOT)
 FIGURES.mkdir(parents=True, exist_ok=True)
 N = int(os.environ.get("VRR_NOTEBOOK_SIZE", "128"))      # image side, pixels
 N_PUPIL = int(os.environ.get("VRR_NOTEBOOK_RAYS", "128"))  # reference lens samples
 METHODS = ("slices", "potmesil", "rokita", "shinya")
-camera = ThinLens(aperture_mm=8.0, focus_m=0.5)           # one optics for every method
-results = {}"""),
+camera = vrr.ThinLens(aperture_mm=8.0, focus_m=0.5)       # one optics for every method
+results = {}
+print("repository:", ROOT)
+print("figures:   ", FIGURES)"""),
     ("md", """## Figure 4: a focused black line in front of a defocused background
 
 Potmesil–Chakravarty filtering spreads each pixel over its own circle of confusion, so the
 blurred background leaks over the in-focus line: the line turns translucent and its border
 brightens. The ray distribution buffer (Shinya) and the depth slices keep it opaque."""),
     ("code", """book = L.texture("astronaut", shape=(N, N))
-fig4 = L.layered_scene([
+fig4 = vrr.layered_scene([
     L.bar((N, N), depth_m=0.5, columns=(N // 2 - 3, N // 2 + 3), colour=(0.0, 0.0, 0.0)),
     L.plane(book, depth_m=2.0),
 ], fov_deg=10.0, name="figure 4")
-results["figure4"] = r = compare(fig4, camera, methods=METHODS, n_pupil=N_PUPIL)
+results["figure4"] = r = vrr.compare(fig4, camera, methods=METHODS, n_pupil=N_PUPIL)
 print(r.table())
 figure(r, FIGURES / "figure4.png", title="Figure 4: focused line, defocused background",
        force=True)
@@ -60,8 +125,8 @@ print("brightest pixel of the line (0 = opaque black):",
 
 A blurred foreground turns semi-transparent at its edges and shows what is behind it. Only the
 reference sees the hidden part of the background; the image-space methods reconstruct it."""),
-    ("code", """camera_far = ThinLens(aperture_mm=8.0, focus_m=2.0)
-results["reverse"] = r = compare(fig4, camera_far, methods=METHODS, n_pupil=N_PUPIL)
+    ("code", """camera_far = vrr.ThinLens(aperture_mm=8.0, focus_m=2.0)
+results["reverse"] = r = vrr.compare(fig4, camera_far, methods=METHODS, n_pupil=N_PUPIL)
 print(r.table())
 figure(r, FIGURES / "reverse.png", title="Reverse: defocused line, focused background",
        force=True)"""),
@@ -70,23 +135,21 @@ figure(r, FIGURES / "reverse.png", title="Reverse: defocused line, focused backg
 No occlusion at all: what matters is that a surface spread over many depth slices shows no
 seams, and that each part is blurred by its own depth."""),
     ("code", """checker = L.texture("checkerboard", shape=(N, N))
-tilted = L.layered_scene([L.tilted_plane(checker, depth_first_m=0.3, depth_last_m=3.0)],
-                         fov_deg=10.0, name="tilted plane")
-results["tilted"] = r = compare(tilted, camera, methods=METHODS, n_pupil=N_PUPIL)
+tilted = vrr.layered_scene([L.tilted_plane(checker, depth_first_m=0.3, depth_last_m=3.0)],
+                           fov_deg=10.0, name="tilted plane")
+results["tilted"] = r = vrr.compare(tilted, camera, methods=METHODS, n_pupil=N_PUPIL)
 print(r.table())
 figure(r, FIGURES / "tilted.png", title="Tilted plane, 0.3–3 m", force=True)"""),
     ("md", """## The motorcycle, as a measured eye sees it
 
 The same methods with an eye as the optics: a keratoconus-like eye (vertical coma), 4 mm pupil,
-fixating 3 m. The reference renders the single visible layer of this RGB-D image, so its
-occlusion edges are only approximate."""),
-    ("code", """moto = demo_scene("motorcycle")
-step = max(1, moto.rgb.shape[1] // (2 * N))
-small = type(moto)(moto.rgb[::step, ::step], moto.depth_m[::step, ::step],
-                   moto.pixel_pitch_rad * step, moto.encoding, moto.name)
-eye = EyeOptics(Eye.from_file("wavefronts/case_keratoconus_like.csv"), pupil_mm=4.0,
-                focus_m=3.0, monochromatic_nm=555.0)
-results["motorcycle"] = r = compare(small, eye, methods=METHODS, n_pupil=N_PUPIL // 2)
+fixating 3 m. The scene is resized to `2 N` pixels across (`Scene.resized`: anti-aliased colour,
+nearest-pixel depth, the same field of view). The reference renders the single visible layer of
+this RGB-D image, so its occlusion edges are only approximate."""),
+    ("code", """moto = vrr.load_scene("demo:motorcycle").resized(width=2 * N)
+eye = vrr.EyeOptics(vrr.Eye.from_file(ROOT / "wavefronts" / "case_keratoconus_like.csv"),
+                    pupil_mm=4.0, focus_m=3.0, monochromatic_nm=555.0)
+results["motorcycle"] = r = vrr.compare(moto, eye, methods=METHODS, n_pupil=N_PUPIL // 2)
 print(r.table())
 figure(r, FIGURES / "motorcycle.png", title="Motorcycle, keratoconus-like eye, 4 mm",
        force=True)"""),
@@ -96,6 +159,7 @@ Error against the reference (RMS over the image and in a band around depth edges
     ("code", """for scene_name, r in results.items():
     print(f"--- {scene_name}")
     print(r.table())
+print("figures written to", FIGURES)
 opaque = results["figure4"].images["slices"][:, line].max()
 leaky = results["figure4"].images["potmesil"][:, line].max()
 assert leaky > opaque + 0.05, (leaky, opaque)  # Potmesil's translucent line, as in Figure 4"""),
@@ -103,25 +167,56 @@ assert leaky > opaque + 0.05, (leaky, opaque)  # Potmesil's translucent line, as
 
 
 def build():
+    """The notebook, unexecuted, with fixed cell ids (regenerating it changes nothing)."""
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
-    for kind, text in CELLS:
-        nb.cells.append(nbformat.v4.new_markdown_cell(text) if kind == "md"
-                        else nbformat.v4.new_code_cell(text))
+    for i, (kind, text) in enumerate(CELLS):
+        new = nbformat.v4.new_markdown_cell if kind == "md" else nbformat.v4.new_code_cell
+        nb.cells.append(new(text, id=f"cell-{i:02d}"))
     return nb
+
+
+def write_figures(nb):
+    """Execute ``nb`` (outputs not kept) at the default sizes, replacing examples/figures/."""
+    import nbclient  # only needed here
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("VRR_FIGURES", "VRR_NOTEBOOK_SIZE", "VRR_NOTEBOOK_RAYS")}
+    env.update(VRR_WRITE_FIGURES="1", VRR_ROOT=str(HERE.parent),
+               # the kernel imports vrr from this checkout
+               PYTHONPATH=os.pathsep.join(filter(None, [str(HERE.parent),
+                                                        os.environ.get("PYTHONPATH")])))
+    saved = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(env)  # the kernel inherits this process's environment
+    try:
+        nbclient.NotebookClient(nb, timeout=1800, kernel_name="python3",
+                                resources={"metadata": {"path": str(HERE)}}).execute()
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--force", action="store_true")
+    p.add_argument("--output", type=Path, default=NOTEBOOK,
+                   help=f"where to write the notebook (default {NOTEBOOK})")
+    p.add_argument("--force", action="store_true", help="replace an existing notebook")
+    p.add_argument("--figures", action="store_true",
+                   help="also execute it and replace the tracked examples/figures/*.png")
     args = p.parse_args(argv)
-    out = Path(__file__).with_name("compare_methods.ipynb")
-    if out.exists() and not args.force:
-        print(f"{out}: already exists; pass --force to replace it", file=sys.stderr)
-        return 2
-    nbformat.write(build(), out)
-    print(f"wrote {out}")
+    nb = build()
+    if args.output.exists() and not args.force:
+        if not args.figures:
+            print(f"{args.output}: already exists; pass --force to replace it", file=sys.stderr)
+            return 2
+    else:
+        nbformat.write(nb, args.output)
+        print(f"wrote {args.output}")
+    if args.figures:
+        write_figures(nb)
+        print(f"wrote {HERE / 'figures'}/*.png")
     return 0
 
 
