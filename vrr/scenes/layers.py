@@ -41,6 +41,7 @@ import numpy as np
 from vrr import color
 from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
+from vrr.optics.focus import vergence_d
 from vrr.scenes.scene import Scene, check_colour, pitch_from_fov
 
 #: Value of the ``format`` entry of a saved layered scene.
@@ -150,8 +151,8 @@ class Layer:
     def vergence_d(self) -> float | np.ndarray:
         """1/z, diopters (0 at infinity): a number, or an H×W float32 map."""
         if self.is_flat:
-            return 0.0 if math.isinf(self.depth_m) else 1.0 / self.depth_m
-        return (1.0 / self.depth_m).astype(np.float32)
+            return float(vergence_d(self.depth_m))
+        return vergence_d(self.depth_m).astype(np.float32)
 
     def depth_map(self) -> np.ndarray:
         """Depth as an H×W float32 map, metres."""
@@ -425,14 +426,8 @@ def tilted_plane(rgb, *, depth_first_m, depth_last_m, along: str = "columns", al
         raise VrrInputError(f"`along` must be one of 'columns', 'rows'; got {along!r}")
     v = []
     for label, value in (("depth_first_m", depth_first_m), ("depth_last_m", depth_last_m)):
-        try:
-            z = float(value)
-        except (TypeError, ValueError):
-            z = float("nan")
-        if not z > 0:
-            raise VrrInputError(f"`{label}` must be a positive depth in metres (inf allowed); "
-                                f"got {value!r}")
-        v.append(0.0 if math.isinf(z) else 1.0 / z)
+        z = check_number(value, label, "metres", allow_inf=True)
+        v.append(float(vergence_d(z)))
     h, w = rgb.shape[:2]
     n = w if along == "columns" else h
     t = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
