@@ -1,6 +1,8 @@
 """Coefficient file readers and writers: each format, index and unit conversion, every bad input."""
 
 import json
+import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -509,6 +511,56 @@ def test_bad_options(tmp_path):
 
 def test_folder_instead_of_file(tmp_path):
     assert "folder" in _error(tmp_path)
+
+
+def _without_blocking(call, path):
+    """Run ``call(path)`` in a thread; fail (after unblocking it) if it waits on the FIFO."""
+    box = {}
+
+    def target():
+        try:
+            box["result"] = call(path)
+        except Exception as exc:  # handed back to the test
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(10)
+    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
+        os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+        thread.join(10)
+        pytest.fail(f"reading {path} blocked (a FIFO must be refused, not read)")
+    return box
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
+def test_fifo_is_refused_at_once(tmp_path):
+    from vrr.eye import Eye
+
+    fifo = tmp_path / "eye.csv"
+    os.mkfifo(fifo)
+    for call in (read_coefficients, Eye.from_file):
+        error = _without_blocking(call, fifo).get("error")
+        assert isinstance(error, VrrInputError), error
+        message = str(error)
+        assert str(fifo) in message and "FIFO" in message and "regular file" in message
+        assert "\n" not in message
+
+
+def test_bare_list_is_capped_like_the_indexed_form(tmp_path):
+    # j = 0..9999 is the indexed form's range: 10 000 values are read, 10 001 refused at once
+    assert read_coefficients(_file(tmp_path, "ok.txt", "0\n" * 10_000)).coefficients_um.size \
+        == 10_000
+    message = _error(_file(tmp_path, "big.txt", "0\n" * 10_001))
+    assert "10001 coefficients" in message and "cap of 10000" in message
+    message = _error(_file(tmp_path, "big.csv", "# pupil_mm: 6\n" + "0\n" * 10_001))
+    assert "10001 coefficients" in message and "cap of 10000" in message
+    message = _error(_file(tmp_path, "noll.csv", "# ordering: noll\n" + "0\n" * 10_000))
+    assert "10000 coefficients" in message and "cap of 9999" in message
+    message = _error(_file(tmp_path, "big.json", json.dumps({"coefficients": [0] * 10_001})))
+    assert "10001 coefficients" in message and "cap of 10000" in message
+    message = _error(_file(tmp_path, "rows.csv", ("0," * 10_000 + "0\n") * 2), eye_index=0)
+    assert "10001 coefficients" in message and "one eye per row" in message
 
 
 # --- bundled eyes -----------------------------------------------------------------------------

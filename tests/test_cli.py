@@ -155,3 +155,32 @@ def test_console_script_runs_and_exits_2_without_traceback(tmp_path):
                          capture_output=True, text=True, env=env)
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
+def test_eye_file_that_is_a_fifo_is_refused_at_once(tmp_path, capsys):
+    import threading
+
+    fifo = tmp_path / "eye.csv"
+    os.mkfifo(fifo)
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(code=main(
+        ["eye", str(fifo), "--pupil-mm", "6", "--eye-pupil-mm", "6",
+         "--eye-wavelength-nm", "550"])), daemon=True)
+    thread.start()
+    thread.join(10)
+    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        thread.join(10)
+        pytest.fail("vrr eye blocked on a FIFO")
+    _, err = capsys.readouterr()
+    assert box["code"] == 2 and err.count("\n") == 1 and "FIFO" in err and str(fifo) in err
+
+
+def test_eye_bare_list_over_the_cap_is_one_line_exit_2(tmp_path, capsys):
+    big = tmp_path / "big.txt"
+    big.write_text("0\n" * 10_001)
+    code, _, err = run(capsys, "eye", str(big), "--pupil-mm", "6", "--eye-pupil-mm", "6",
+                       "--eye-wavelength-nm", "550")
+    assert code == 2 and err.count("\n") == 1
+    assert "10001 coefficients" in err and "cap of 10000" in err

@@ -1,5 +1,7 @@
 """Measurement readers: wavefront maps, slope and spot tables, Zemax listings, every bad file."""
 
+import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -298,6 +300,31 @@ def test_malformed_files_give_one_line_naming_file_and_problem(tmp_path, name, c
 def test_missing_file_and_folder(tmp_path, kind):
     assert "no such file" in _error(read_measurement, tmp_path / "nope.csv", kind=kind)
     assert "folder" in _error(read_measurement, tmp_path, kind=kind)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
+@pytest.mark.parametrize("kind", ["auto", "map", "slopes"])
+def test_fifo_is_refused_at_once(tmp_path, kind):
+    fifo = tmp_path / "scan.csv"
+    os.mkfifo(fifo)
+    box = {}
+
+    def target():
+        try:
+            read_measurement(fifo, kind=kind, sample_mm=1.0 if kind == "map" else None)
+        except Exception as exc:  # handed back to the test
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(10)
+    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        thread.join(10)
+        pytest.fail("reading a FIFO blocked; it must be refused")
+    message = str(box.get("error"))
+    assert isinstance(box.get("error"), VrrInputError), message
+    assert str(fifo) in message and "FIFO" in message and "\n" not in message
 
 
 def test_bad_npy_files(tmp_path):

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -40,6 +42,9 @@ _PUPIL_RE = re.compile(r"\bpupil(?:\s+diameter)?\s*(?:[:=]|of)?\s*([0-9]+(?:\.[0
                        r"|\b([0-9]+(?:\.[0-9]*)?)\s*mm\s+pupil\b", re.IGNORECASE)
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MAX_INDEX = 10_000  # radial order ~140: far beyond any aberrometer, small enough to allocate
+#: Most coefficients one eye may have, whatever the form (bare list, table, vrr CSV, JSON): the
+#: indices stop at ``_MAX_INDEX`` − 1, so a list holds at most ``_MAX_INDEX`` ANSI terms.
+MAX_COEFFICIENTS = _MAX_INDEX
 _SIDE_RE = re.compile(r"\b(OD|OS)\b")
 
 
@@ -211,15 +216,58 @@ def read_coefficients(path, *, eye_index: int | None = None, layout: str = "auto
     return CoefficientRecord(source=str(path), **fields_)
 
 
-def _read_text(path):
+def _file_kind(mode):
+    """What a non-regular file is, in words ("a named pipe (FIFO)")."""
+    for test, name in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "a special file"
+
+
+def read_regular_file(path, what):
+    """The bytes of ``path``, which must be a regular file.
+
+    A named pipe would block until something writes to it and a device (``/dev/zero``) may never
+    end, so anything but a regular file is refused without reading it: the file is opened
+    non-blocking and checked with ``fstat`` (no race with a file swapped in between). ``what``
+    names the file expected ("a coefficient file") in the one-line errors.
+    """
+    path = Path(path)
     try:
-        data = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise VrrInputError(f"{path}: no such file; check the path") from None
     except IsADirectoryError:
-        raise VrrInputError(f"{path}: is a folder; give a coefficient file") from None
+        raise VrrInputError(f"{path}: is a folder; give {what}") from None
     except OSError as exc:
         raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise VrrInputError(f"{path}: is a folder; give {what}")
+        if not stat.S_ISREG(mode):
+            raise VrrInputError(f"{path}: {_file_kind(mode)}, not a regular file; give {what} "
+                                "saved on disk (vrr does not read pipes or devices)")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        chunks = []
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except IsADirectoryError:
+        raise VrrInputError(f"{path}: is a folder; give {what}") from None
+    except OSError as exc:
+        raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    finally:
+        os.close(fd)
+
+
+def _read_text(path):
+    data = read_regular_file(path, "a coefficient file")
     nul = data.find(b"\0")
     if nul >= 0:
         raise VrrInputError(f"{path}: binary file (NUL byte at offset {nul}); expected a text file "
@@ -353,6 +401,9 @@ def _parse_vrr_csv(path, lines, header):
                                 "'index,value' on every line")
         if len(row) == 1:
             index = first + len(values)
+            if index >= _MAX_INDEX:
+                _check_count(path, sum(1 for _ in _data_rows(path, lines)), first,
+                             "one value per line")
         else:
             index = _as_index(path, lineno, row[0], first, ordering)
             if index in values:
@@ -370,6 +421,15 @@ def _parse_vrr_csv(path, lines, header):
     record["coefficients_um"] = _to_um(path, coeffs, units, record["wavelength_nm"],
                                        lines_of.get("units"))
     return record
+
+
+def _check_count(path, count, first, form):
+    """Refuse more coefficients than the indexed form allows (indices stop at _MAX_INDEX − 1)."""
+    most = _MAX_INDEX - first
+    if count > most:
+        raise VrrInputError(f"{path}: {count} coefficients ({form}), more than the cap of {most} "
+                            f"(indices {first}..{_MAX_INDEX - 1}, radial order ~140, far beyond "
+                            "any aberrometer); keep the leading terms")
 
 
 def _as_index(path, lineno, value, first, ordering):
@@ -455,6 +515,8 @@ def _read_table(path, lines, *, eye_index, layout):
     eyes = table if layout == "rows" else table.T
     n_eyes = eyes.shape[0]
     per = "row" if layout == "rows" else "column"
+    _check_count(path, eyes.shape[1], 0, "one value per line" if n_cols == 1 else
+                 f"per eye, one eye per {per}")
     if eye_index is None:
         if n_eyes > 1:
             raise VrrInputError(f"{path}: holds {n_eyes} eyes (one per {per}); choose one with "
@@ -516,6 +578,7 @@ def _parse_json(path, text):
         if not math.isfinite(value):
             raise VrrInputError(f"{path}: JSON coefficients[{i}] is {value}, not finite; every "
                                 "coefficient must be a finite number")
+    _check_count(path, len(coeffs), 0 if ordering == "ansi" else 1, "JSON 'coefficients'")
     values = np.array(coeffs, dtype=np.float64)
     if ordering == "noll":
         values = _noll_vector_to_ansi(dict(enumerate(values.tolist(), 1)))

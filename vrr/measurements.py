@@ -25,7 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .aberrometer import SIDES, CoefficientRecord, _check_value, _noll_vector_to_ansi
+from .aberrometer import (
+    SIDES,
+    CoefficientRecord,
+    _check_value,
+    _noll_vector_to_ansi,
+    read_regular_file,
+)
 from .errors import VrrInputError
 
 __all__ = [
@@ -163,14 +169,7 @@ class Measurement:
 
 
 def _read_bytes(path):
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise VrrInputError(f"{path}: no such file; check the path") from None
-    except IsADirectoryError:
-        raise VrrInputError(f"{path}: is a folder; give a measurement file") from None
-    except OSError as exc:
-        raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    return read_regular_file(path, "a measurement file")
 
 
 def _decode(path, data):
