@@ -284,6 +284,23 @@ def test_bad_options_exit_2_with_one_line(tmp_path, capsys, monkeypatch, argv, n
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("eye", ["case_myope_-3D.csv", "isetbio_eye0.csv", "bare", "json"])
+def test_a_coefficient_file_is_refused_not_fitted_as_a_map(tmp_path, capsys, eye):
+    # case_myope_-3D.csv was read as a 36 × 2 map and "fitted": exit 0, piston 8.8 µm
+    if eye == "bare":
+        path = tmp_path / "eye.txt"
+        path.write_text("0\n0\n0\n-0.12\n0.85\n0.03\n")
+    elif eye == "json":
+        path = tmp_path / "eye.json"
+        path.write_text(json.dumps({"pupil_mm": 6, "coefficients": [0, 0, 0, 0.1, 0.3]}))
+    else:
+        path = ROOT / "wavefronts" / eye
+    code, out, err = run(capsys, "fit", path)
+    assert code == 2 and out == ""
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1
+    assert str(path) in err and "coefficient file" in err and "vrr eye" in err
+
+
 def test_map_without_a_scale_names_the_options(tmp_path, capsys):
     path = tmp_path / "bare.csv"
     path.write_text("nan,1,nan\n1,1,1\nnan,1,nan\n")

@@ -19,6 +19,7 @@ from vrr.measurements import (
 )
 
 EXPORTS = Path(__file__).resolve().parent.parent / "wavefronts" / "exports"
+BUNDLED = EXPORTS.parent
 
 SLOPES = """# pupil_diameter_mm: 6
 # wavelength_nm: 840
@@ -212,6 +213,61 @@ def test_bundled_exports_read():
             assert m.spacing_mm == 0.1 and m.n_points > 2500
         else:
             assert m.spacing_mm == 0.4 and m.n_points == 148
+
+
+# --- coefficient files are not measurements -----------------------------------------------------
+
+
+def _coefficient_files(tmp_path):
+    from vrr.aberrometer import read_coefficients, write_eye_json
+
+    vrr_json = write_eye_json(tmp_path / "eye.json",
+                              read_coefficients(BUNDLED / "case_myope_-3D.csv"))
+    return {
+        "vrr-eye CSV, index,value": (BUNDLED / "case_myope_-3D.csv", "format: vrr-eye"),
+        "vrr-eye CSV, one value per line": (
+            _file(tmp_path, "one.csv", "# pupil_mm: 6\n# ordering: noll\n0.1\n0.2\n0.3\n"),
+            "ordering: noll"),
+        "vrr JSON": (vrr_json, "'coefficients'"),
+        "bare list": (_file(tmp_path, "bare.txt", "# my eye\n0\n0.1\n-0.2\n0.3\n"),
+                      "one value per line"),
+        "index,value without a header": (_file(tmp_path, "iv.csv", "0,0\n1,0.1\n4,0.3\n"),
+                                         "index,value"),
+    }
+
+
+def test_coefficient_files_are_recognised_and_refused(tmp_path):
+    for name, (path, why) in _coefficient_files(tmp_path).items():
+        assert detect_kind(path) == "coefficients", name
+        message = _error(read_measurement, path)
+        assert "coefficient file" in message and why in message and "vrr eye" in message, name
+    # forced to a map: the vrr-eye header still gives it away; a list is no 2-D grid
+    message = _error(read_measurement, BUNDLED / "case_myope_-3D.csv", kind="map", sample_mm=1.0)
+    assert "coefficient file" in message and "line 1" in message
+    message = _error(read_map, _file(tmp_path, "bare.txt", "0\n0.1\n-0.2\n0.3\n"),
+                     sample_mm=1.0)
+    assert "2-D grid" in message and "4 × 1" in message and "vrr eye" in message
+
+
+def test_legitimate_maps_are_still_maps(tmp_path):
+    # the keys maps share with coefficient files (pupil_mm, units, eye, wavelength_nm) decide
+    # nothing; a map's rows have several values; the smallest grid is 3 × 3
+    W = _disc_map(5)
+    rows = "\n".join(",".join("nan" if np.isnan(v) else repr(float(v)) for v in r) for r in W)
+    path = _file(tmp_path, "map.csv", f"# pupil_mm: 2\n# units: um\n# eye: OS\n"
+                                      f"# wavelength_nm: 550\n# version: 3\n{rows}\n")
+    assert detect_kind(path) == "map"
+    m = read_measurement(path)
+    assert m.kind == "map" and m.n_points == np.isfinite(W).sum() and m.side == "OS"
+    tiny = _file(tmp_path, "tiny.csv", "nan,1,nan\n1,2,1\nnan,1,nan\n")
+    assert detect_kind(tiny) == "map" and read_map(tiny, sample_mm=1.0).n_points == 5
+    for path in sorted(EXPORTS.glob("*.csv")):
+        assert detect_kind(path) == ("map" if path.stem.endswith("_map") else "slopes")
+    message = _error(read_map, _file(tmp_path, "two.csv", "1,2\n3,4\n5,6\n"), sample_mm=1.0)
+    assert "2-D grid" in message and "3 × 2" in message
+    npy = tmp_path / "col.npy"
+    np.save(npy, np.ones((6, 1)))
+    assert "2-D grid" in _error(read_map, npy, sample_mm=1.0)
 
 
 # --- Zemax listing ------------------------------------------------------------------------------

@@ -80,6 +80,8 @@ def _cmd_fit(args):
     kind = args.kind
     if kind == "auto":
         kind = detect_kind(args.file)
+        if kind == "coefficients":  # not a measurement: read_measurement says why, on one line
+            read_measurement(args.file)
     if kind == "zemax":
         if (args.sample_mm is not None or args.robust or args.fit_centre or args.strict
                 or args.lenslet_average):

@@ -18,6 +18,7 @@ a :class:`~vrr.aberrometer.CoefficientRecord` by :func:`read_zemax_zernike`.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -47,6 +48,9 @@ __all__ = [
 
 #: What ``kind`` may be: 'auto' decides from the content.
 KINDS = ("auto", "map", "slopes")
+
+#: Fewest rows and columns of a gridded map: fewer is a list or a table, not a wavefront grid.
+MIN_MAP_SIDE = 3
 
 _NPY_MAGIC = b"\x93NUMPY"
 _HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
@@ -308,35 +312,108 @@ def _is_column_line(text):
 
 
 def detect_kind(path) -> str:
-    """What a measurement file holds, by content: 'map', 'slopes' or 'zemax'.
+    """What a measurement file holds, by content: 'map', 'slopes', 'zemax' or 'coefficients'.
 
     A NumPy ``.npy`` array (by its magic bytes) is a map. A text file naming "Zernike Standard
-    Coefficient" is a Zemax listing. Otherwise the first line that is not a ``#`` comment
-    decides: a line of column names (``x_mm,y_mm,…``) starts a slope table, numbers start a map.
+    Coefficient" is a Zemax listing. A Zernike coefficient file (what ``vrr eye`` reads, not a
+    measurement) is 'coefficients': vrr JSON with a ``coefficients`` field, a vrr-eye CSV header
+    (``# format: vrr-eye`` or an ``# ordering:`` line, keys no measurement has), one value per
+    line (a bare list) or ``index,value`` lines (whole-number, distinct indices). Otherwise the
+    first line that is not a ``#`` comment decides: a line of column names (``x_mm,y_mm,…``)
+    starts a slope table, numbers start a map (which must then be a 2-D grid).
 
     Raises
     ------
     VrrInputError
-        Missing, empty, binary, non-UTF-8 file, or prose (no line of numbers).
+        Missing, empty, binary, non-UTF-8 file, not a regular file, or prose (no line of numbers).
     """
-    path = Path(path)
+    return _detect(Path(path))[0]
+
+
+def _detect(path):
+    """(kind, why) for ``path``: ``why`` says what marks a coefficient file (else None)."""
     form, content = _load(path)
     if form == "npy":
-        return "map"
+        return "map", None
     return _kind_of_text(path, content)
 
 
 def _kind_of_text(path, text):
     if _ZEMAX_RE.search(text[:5000]):
-        return "zemax"
-    rows = _data_lines(text.splitlines())
+        return "zemax", None
+    lines = text.splitlines()
+    why = _coefficient_header(path, text, lines)
+    if why:
+        return "coefficients", why
+    rows = _data_lines(lines)
     if not rows:
         raise VrrInputError(f"{path}: only comments, no data; expected a wavefront map or a slope "
                             "table (see wavefronts/README.md)")
     if _is_column_line(rows[0][1]):
-        return "slopes"
+        return "slopes", None
     _no_numbers(path, rows)
-    return "map"
+    why = _coefficient_rows(rows)
+    if why:
+        return "coefficients", why
+    return "map", None
+
+
+def _coefficient_header(path, text, lines):
+    """What marks ``text`` as a vrr coefficient file by its header, or None.
+
+    vrr JSON (an object with ``coefficients``, or ``format: vrr-eye``), or a ``# key: value``
+    header with ``format: vrr-eye`` or an ``ordering`` line (ANSI/Noll: only coefficients have
+    one). The other vrr-eye keys (``pupil_mm``, ``wavelength_nm``, ``eye``, ``units``) are shared
+    with maps and slope tables and decide nothing.
+    """
+    if text.lstrip()[:1] in ("{", "["):
+        try:
+            doc = json.loads(text)
+        except (ValueError, RecursionError):
+            return None
+        if isinstance(doc, dict):
+            keys = {str(k).lower(): v for k, v in doc.items()}
+            if "coefficients" in keys:
+                return "vrr JSON with a 'coefficients' field"
+            if str(keys.get("format", "")).strip().lower() == "vrr-eye":
+                return "vrr JSON, format vrr-eye"
+        return None
+    for lineno, line in enumerate(lines, 1):
+        match = _HEADER_RE.match(line.strip())
+        if not match:
+            continue
+        key, value = match.group(1).lower(), match.group(2).strip()
+        if key == "format" and value.lower() == "vrr-eye":
+            return f"line {lineno}: format: {value}"
+        if key == "ordering":
+            return f"line {lineno}: ordering: {value}"
+    return None
+
+
+def _coefficient_rows(rows):
+    """What marks the data lines as a coefficient list, or None: one value per line, or
+    ``index,value`` lines (at least two, distinct whole-number indices ≥ 0)."""
+    if len(_split(rows[0][1])) > 2:
+        return None  # a map's row (or anything else): not a list
+    tokens = [_split(text) for _, text in rows]
+    if not all(len(t) == len(tokens[0]) and all(_is_number(v) for v in t) for t in tokens):
+        return None
+    if len(tokens[0]) == 1:
+        return "one value per line: a bare list"
+    if len(tokens[0]) == 2 and len(tokens) >= 2:
+        index = [float(t[0]) for t in tokens]
+        if (all(math.isfinite(i) and i >= 0 and i == int(i) for i in index)
+                and len(set(index)) == len(index)):
+            return "index,value lines"
+    return None
+
+
+def _coefficient_file(path, why):
+    """The one-line refusal of a Zernike coefficient file given as a measurement."""
+    return VrrInputError(
+        f"{path}: a Zernike coefficient file ({why}), not a measurement; describe it with "
+        f"`vrr eye {path} --pupil-mm P` (vrr fit reads wavefront maps, a 2-D grid of several rows "
+        "and columns, and slope tables)")
 
 
 def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
@@ -348,7 +425,9 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
     path : path-like
         The file (formats: ``wavefronts/README.md``).
     kind : {'auto', 'map', 'slopes'}
-        What the file holds; 'auto' decides from the content (:func:`detect_kind`).
+        What the file holds; 'auto' decides from the content (:func:`detect_kind`). A Zernike
+        coefficient file (vrr-eye CSV or JSON, a bare list, ``index,value`` lines) is not a
+        measurement and is refused, pointing to ``vrr eye``.
     pupil_mm : float, optional
         Pupil diameter, mm: for a map the diameter the pupil region spans (unless ``sample_mm``
         is also given, then the diameter fitted); for slopes it overrides the header and must not
@@ -366,7 +445,9 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
         raise VrrInputError(f"`kind` must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
     path = Path(path)
     if kind == "auto":
-        kind = detect_kind(path)
+        kind, why = _detect(path)
+        if kind == "coefficients":
+            raise _coefficient_file(path, why)
         if kind == "zemax":
             raise VrrInputError(f"{path}: a Zemax Zernike coefficient listing, not a measurement; "
                                 "read it with vrr.measurements.read_zemax_zernike")
@@ -387,7 +468,9 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
 
     Row 0 is the top (+y), column 0 is −x. A CSV map may carry ``# key: value`` lines
     (``pupil_diameter_mm``, ``sample_mm``, ``wavelength_nm``, ``eye``, ``units``: um, nm or waves,
-    others kept in ``meta``); the arguments override them.
+    others kept in ``meta``); the arguments override them. The grid has at least
+    ``MIN_MAP_SIDE`` (3) rows and columns; a vrr-eye header (``format: vrr-eye``, ``ordering``)
+    marks a coefficient file, which is refused.
 
     Parameters
     ----------
@@ -412,6 +495,9 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
         header = {}
     else:
         lines = content.splitlines()
+        why = _coefficient_header(path, content, lines)
+        if why:
+            raise _coefficient_file(path, why)
         header = _header(path, lines)
         grid = _csv_grid(path, lines)
     units = "um"
@@ -532,6 +618,11 @@ def map_to_measurement(grid, *, pupil_mm=None, sample_mm=None, wavelength_nm=Non
     if count == 0:
         raise VrrInputError(f"{where}: every value is NaN (all {arr.size} samples); a map needs "
                             "the wavefront inside the pupil")
+    if min(arr.shape) < MIN_MAP_SIDE:
+        raise VrrInputError(f"{where}: a wavefront map needs a 2-D grid, at least "
+                            f"{MIN_MAP_SIDE} rows and {MIN_MAP_SIDE} columns; got {arr.shape[0]} "
+                            f"× {arr.shape[1]} (a list of Zernike coefficients is read by "
+                            "`vrr eye FILE`)")
     region = binary_fill_holes(valid)
     area = int(region.sum())
     rows, cols = np.nonzero(region)
