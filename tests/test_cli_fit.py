@@ -301,6 +301,31 @@ def test_a_coefficient_file_is_refused_not_fitted_as_a_map(tmp_path, capsys, eye
     assert str(path) in err and "coefficient file" in err and "vrr eye" in err
 
 
+@pytest.mark.parametrize("kind", ["map", "slopes"])
+def test_absurd_values_exit_2_with_one_line_not_an_empty_nlopt_error(tmp_path, capsys, kind):
+    if kind == "map":
+        grid = np.full((9, 9), np.nan)
+        g = np.arange(9) - 4
+        X, Y = np.meshgrid(g, -g)
+        inside = np.hypot(X, Y) <= 4.5
+        grid[inside] = 0.01 * X[inside]
+        grid[4, 4] = 1e300
+        path = tmp_path / "map.csv"
+        np.savetxt(path, grid, delimiter=",")
+        needle = "line 5, column 5"
+    else:
+        x, y = _grid(0.4)
+        path = _slope_file(tmp_path, x, y, np.array([0, 0.1, 0.2, 0.0, 0.3]))
+        lines = path.read_text().splitlines()
+        lines[5] = lines[5].rsplit(",", 1)[0] + ",1e300"
+        path.write_text("\n".join(lines) + "\n")
+        needle = "line 6: dwdy_mrad = 1e+300"
+    code, out, err = run(capsys, "fit", path, "--pupil-mm", "6")
+    assert code == 2 and out == "", err
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1
+    assert needle in err and str(path) in err
+
+
 def test_map_without_a_scale_names_the_options(tmp_path, capsys):
     path = tmp_path / "bare.csv"
     path.write_text("nan,1,nan\n1,1,1\nnan,1,nan\n")

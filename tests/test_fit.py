@@ -270,6 +270,27 @@ def test_robust_fit_of_noise_free_data_is_exact():
     np.testing.assert_allclose(res.coefficients_um, c, rtol=0, atol=1e-9)
 
 
+def test_an_nlopt_failure_never_has_an_empty_message():
+    from vrr.fit import _minimise
+
+    # a non-finite objective makes nlopt raise its own runtime_error, with no message at all
+    with pytest.raises(RuntimeError, match=r"nlopt L-BFGS failed \(runtime_error, no message\)"):
+        _minimise(lambda z: (float("nan"), np.full_like(z, np.nan)), np.zeros(3))
+    # a failure after a finite start keeps the best point evaluated (a failed line search)
+    z = _minimise(lambda z: (float(z @ z) if z[0] < 0.5 else float("nan"), 2 * z - 1),
+                  np.zeros(2))
+    assert np.all(np.isfinite(z))
+
+
+def test_large_but_possible_wavefronts_fit_exactly():
+    # 9 mm of wavefront is within MAX_WAVEFRONT_UM: the fit is still the least-squares solution
+    c = _coefficients(order=3)
+    c *= 9e3 / np.nanmax(np.abs(_grid_map(c)[0]))
+    W, s = _grid_map(c)
+    res = fit(map_to_measurement(W, sample_mm=s, pupil_mm=PUPIL), max_order=3)
+    np.testing.assert_allclose(res.coefficients_um, c, rtol=1e-9, atol=1e-6)
+
+
 # --- rank deficiency -----------------------------------------------------------------------------
 
 

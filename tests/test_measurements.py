@@ -383,6 +383,50 @@ def test_fifo_is_refused_at_once(tmp_path, kind):
     assert str(fifo) in message and "FIFO" in message and "\n" not in message
 
 
+def _map_text(W, fmt=repr):
+    return "\n".join(",".join("nan" if np.isnan(v) else fmt(float(v)) for v in r) for r in W)
+
+
+def test_absurd_wavefront_values_are_refused_naming_line_column_and_value(tmp_path):
+    # a value of 1e300 went on to the fit, which overflowed: nlopt failed with an empty message
+    W = _disc_map(7)
+    W[3, 4] = 1e300
+    message = _error(read_map, _file(tmp_path, "big.csv", "# sample_mm: 0.5\n" + _map_text(W)))
+    assert "line 5, column 5" in message and "1e+300 µm" in message and "10000 µm" in message
+    npy = tmp_path / "big.npy"
+    np.save(npy, W)
+    assert "row 3, column 4" in _error(read_map, npy, sample_mm=0.5)
+    # the bound applies after the unit conversion: 2e7 nm = 2e4 µm is refused, 9e6 nm is not
+    W[3, 4] = 2e7
+    message = _error(read_map, _file(tmp_path, "nm.csv", "# units: nm\n# sample_mm: 0.5\n"
+                                     + _map_text(W)))
+    assert "2e+07 nm = 20000 µm" in message
+    W[3, 4] = 9e6
+    ok = read_map(_file(tmp_path, "ok.csv", "# units: nm\n# sample_mm: 0.5\n" + _map_text(W)))
+    assert ok.values.max() == pytest.approx(9e3)
+    # built in code, the Measurement itself refuses, naming the sample
+    with pytest.raises(VrrInputError, match=r"sample 1 at \(1, 0\) mm .* 1e\+300 mrad"):
+        Measurement("slopes", [0, 1], [0, 0], [[0, 0], [1e300, 1]], 6.0)
+    with pytest.raises(VrrInputError, match="sample 0 has x_mm = 1e"):
+        Measurement("map", [1e300], [0], [0], 6.0)
+
+
+@pytest.mark.parametrize(("row", "needle"), [
+    ("0.3,1e300", "line 8: dwdy_mrad = 1e+300"),
+    ("-1e300,0.4", "line 8: dwdx_mrad = -1e+300"),
+])
+def test_absurd_slopes_are_refused_naming_line_column_and_value(tmp_path, row, needle):
+    message = _error(read_slopes, _file(tmp_path, "s.csv", SLOPES.replace("0.3,0.4", row)))
+    assert needle in message and "1000 mrad" in message
+    spots = _file(tmp_path, "spots.csv", "# pupil_diameter_mm: 6\n# wavelength_nm: 550\n"
+                                         "# lenslet_focal_mm: 5\nx_mm,y_mm,dx_um,dy_um\n"
+                                         "0.2,0.3,1.5,-2.5\n-0.2,0.3,0,6e3\n")
+    message = _error(read_slopes, spots)  # 6000 µm / 5 mm = 1200 mrad
+    assert "line 6: dy_um = 6000 is a slope of 1200 mrad" in message
+    far = _file(tmp_path, "far.csv", SLOPES.replace("0.5,0.0,0.3", "5e3,0.0,0.3"))
+    assert "x_mm = 5000 is a position" in _error(read_slopes, far)
+
+
 def test_bad_npy_files(tmp_path):
     path = tmp_path / "m.npy"
     np.save(path, np.zeros((2, 2, 2)))

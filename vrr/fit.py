@@ -326,9 +326,25 @@ def _minimise(f_grad, x0, *, ftol_rel=1e-15, xtol_rel=1e-13, maxeval=None):
     opt.set_maxeval(maxeval or 200 + 50 * n)
     try:
         opt.optimize(np.array(x0, dtype=float))
-    except (nlopt.RoundoffLimited, RuntimeError):
-        pass  # rounding-limited or a failed line search: the best point evaluated is kept
+    except nlopt.RoundoffLimited:
+        pass  # rounding-limited: the best point evaluated is kept
+    except Exception as exc:
+        # nlopt's own failures (nlopt.runtime_error & co. are not Python's RuntimeError, and
+        # their message is often empty); anything else came from the objective: let it through
+        if not (isinstance(exc, RuntimeError) or type(exc).__module__.startswith("nlopt")):
+            raise
+        if not math.isfinite(best["f"]):
+            raise RuntimeError(f"nlopt L-BFGS failed ({_nlopt_message(exc)}) without a finite "
+                               f"objective value in {n} unknowns (the objective at the start was "
+                               "not finite)") from exc
+        # a failed line search: the best point evaluated is kept (callers check optimality)
     return best["x"]
+
+
+def _nlopt_message(exc):
+    """``type: message`` of an nlopt exception, never empty (nlopt often gives no message)."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text}" if text else f"{type(exc).__name__}, no message"
 
 
 def _least_squares(Q, b):

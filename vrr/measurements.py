@@ -12,8 +12,13 @@ in; its centre is that region's centroid and its radius √(count / π) samples,
 pupil diameter unless the sample spacing is given.
 
 A malformed file raises :class:`~vrr.errors.VrrInputError` with one line naming the file, the line
-and the problem. The Zemax "Zernike Standard Coefficient" listing (Noll order, waves) is read into
-a :class:`~vrr.aberrometer.CoefficientRecord` by :func:`read_zemax_zernike`.
+and the problem. Values no eye produces are refused as unit slips (and because the fit's squares
+would overflow): a height beyond ``MAX_WAVEFRONT_UM`` = 1e4 µm (10 mm), a slope beyond
+``MAX_SLOPE_MRAD`` = 1e3 mrad (1 rad), a position beyond ``MAX_POSITION_MM`` = 1e3 mm; the
+readers name the line (or row) and column, a :class:`Measurement` built in code the sample.
+
+The Zemax "Zernike Standard Coefficient" listing (Noll order, waves) is read into a
+:class:`~vrr.aberrometer.CoefficientRecord` by :func:`read_zemax_zernike`.
 """
 
 from __future__ import annotations
@@ -51,6 +56,19 @@ KINDS = ("auto", "map", "slopes")
 
 #: Fewest rows and columns of a gridded map: fewer is a list or a table, not a wavefront grid.
 MIN_MAP_SIDE = 3
+
+#: Largest wavefront height a map may hold, µm (10 mm). A −20 D eye over an 8 mm pupil has about
+#: 160 µm of wavefront and corneal elevation over 8 mm is some 500 µm: anything past 1e4 µm is a
+#: unit slip (nm or waves taken as µm, a sensor's fill value), and past ~1e150 the fit's squares
+#: overflow.
+MAX_WAVEFRONT_UM = 1e4
+
+#: Largest wavefront slope, mrad (1 rad: a 57° ray deviation). A −20 D eye deviates the rays at
+#: the edge of an 8 mm pupil by 80 mrad; spot displacements are divided by the focal length first.
+MAX_SLOPE_MRAD = 1e3
+
+#: Largest sample position, mm (1 m): pupils are a few mm, sensors a few cm.
+MAX_POSITION_MM = 1e3
 
 _NPY_MAGIC = b"\x93NUMPY"
 _HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
@@ -136,6 +154,7 @@ class Measurement:
             if not np.all(np.isfinite(arr)):
                 raise VrrInputError(f"`{name}` must be finite (drop the invalid samples)")
             arr.setflags(write=False)
+        _check_magnitudes(self.kind, x, y, v, self.source or "measurement")
         object.__setattr__(self, "x_mm", x)
         object.__setattr__(self, "y_mm", y)
         object.__setattr__(self, "values", v)
@@ -166,6 +185,27 @@ class Measurement:
     def n_values(self) -> int:
         """Number of measured values: N for a map, 2N for slopes."""
         return int(self.values.size)
+
+
+def _check_magnitudes(kind, x, y, v, where):
+    """Refuse positions and values no eye produces (see ``MAX_WAVEFRONT_UM``, ``MAX_SLOPE_MRAD``,
+    ``MAX_POSITION_MM``), naming the first sample over the bound."""
+    for name, arr in (("x_mm", x), ("y_mm", y)):
+        over = np.flatnonzero(np.abs(arr) > MAX_POSITION_MM)
+        if over.size:
+            i = int(over[0])
+            raise VrrInputError(f"{where}: sample {i} has {name} = {arr[i]:g} mm, beyond "
+                                f"±{MAX_POSITION_MM:g} mm (pupils are a few mm); check the units "
+                                "and the sample spacing")
+    bound, unit = (MAX_WAVEFRONT_UM, "µm") if kind == "map" else (MAX_SLOPE_MRAD, "mrad")
+    over = np.flatnonzero(np.abs(v.reshape(x.size, -1)).max(axis=1) > bound)
+    if over.size:
+        i = int(over[0])
+        value = v[i] if kind == "map" else v[i][np.argmax(np.abs(v[i]))]
+        raise VrrInputError(f"{where}: sample {i} at ({x[i]:g}, {y[i]:g}) mm has "
+                            f"{'W' if kind == 'map' else 'a slope'} = {value:g} {unit}, beyond "
+                            f"±{bound:g} {unit}, which no eye's wavefront reaches; check the units "
+                            "and the value")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -492,14 +532,14 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
     form, content = _load(path)
     if form == "npy":
         grid = _npy_grid(path, content)
-        header = {}
+        header, grid_lines = {}, None
     else:
         lines = content.splitlines()
         why = _coefficient_header(path, content, lines)
         if why:
             raise _coefficient_file(path, why)
         header = _header(path, lines)
-        grid = _csv_grid(path, lines)
+        grid, grid_lines = _csv_grid(path, lines)
     units = "um"
     if "units" in header:
         text, lineno = header["units"]
@@ -523,8 +563,25 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
     pupil = pupil_mm if pupil_mm is not None else header_pupil
     sample = sample_mm if sample_mm is not None else header_sample
     meta = _meta(header, _MAP_KEYS, "wavefront map")
+    _check_map_values(path, grid, factor, units, grid_lines)
     return map_to_measurement(grid * factor, pupil_mm=pupil, sample_mm=sample, wavelength_nm=wl,
                               side=side, source=str(path), meta=meta)
+
+
+def _check_map_values(path, grid, factor, units, grid_lines):
+    """Refuse a height beyond ``MAX_WAVEFRONT_UM`` (after the unit conversion), naming the line
+    and column of a CSV (row and column of a .npy) and the value as written."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        over = np.argwhere(np.abs(grid) * factor > MAX_WAVEFRONT_UM)
+    if not over.size:
+        return
+    r, c = (int(i) for i in over[0])
+    where = (f"{path}, line {grid_lines[r]}, column {c + 1}" if grid_lines is not None
+             else f"{path}, row {r}, column {c}")
+    value = f"{grid[r, c]:g} µm" if factor == 1 else (f"{grid[r, c]:g} {units} = "
+                                                      f"{grid[r, c] * factor:g} µm")
+    raise VrrInputError(f"{where}: value {value} is beyond ±{MAX_WAVEFRONT_UM:g} µm (10 mm), "
+                        "which no eye's wavefront reaches; check the value and the units")
 
 
 def _npy_grid(path, data):
@@ -555,7 +612,7 @@ def _csv_grid(path, lines):
         raise VrrInputError(f"{path}: only comments, no data; expected a wavefront map (rows of "
                             "numbers, NaN outside the pupil)")
     _no_numbers(path, rows)
-    grid, width, first = [], None, None
+    grid, linenos, width, first = [], [], None, None
     for lineno, text in rows:
         tokens = _split(text)
         values = []
@@ -581,7 +638,8 @@ def _csv_grid(path, lines):
             raise VrrInputError(f"{path}, line {lineno}: {len(values)} values, but line {first} "
                                 f"has {width}; every row of a map needs the same number of values")
         grid.append(values)
-    return np.array(grid, dtype=np.float64)
+        linenos.append(lineno)
+    return np.array(grid, dtype=np.float64), linenos
 
 
 def map_to_measurement(grid, *, pupil_mm=None, sample_mm=None, wavelength_nm=None, side=None,
@@ -740,6 +798,20 @@ def read_slopes(path, *, pupil_mm=None, wavelength_nm=None) -> Measurement:
         values = np.column_stack([col("dx"), col("dy")]) / focal  # µm / mm = mrad
     else:
         values = np.column_stack([col("dwdx"), col("dwdy")])
+    roles = ("x", "y", "dx", "dy") if spots else ("x", "y", "dwdx", "dwdy")
+    for role, converted, bound, unit in zip(
+            roles, (x, y, values[:, 0], values[:, 1]),
+            (MAX_POSITION_MM, MAX_POSITION_MM, MAX_SLOPE_MRAD, MAX_SLOPE_MRAD),
+            ("mm", "mm", "mrad", "mrad"), strict=True):
+        over = np.flatnonzero(np.abs(converted) > bound)
+        if over.size:
+            i = int(over[0])
+            index = columns[role][0]
+            what = "position" if unit == "mm" else "slope"
+            raise VrrInputError(f"{path}, line {rows[1 + i][0]}: {names[index]} = "
+                                f"{table[i, index]:g} is a {what} of {converted[i]:g} {unit}, "
+                                f"beyond ±{bound:g} {unit}, which no eye's aberrometer measures; "
+                                "check the value and the unit in the column name")
     header_pupil = _header_pupil(path, header)
     if header_pupil is None and pupil_mm is None:
         raise VrrInputError(f"{path}: the header does not give the pupil; add "
