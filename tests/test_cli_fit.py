@@ -173,6 +173,22 @@ def test_unsupported_order_is_lowered_with_one_warning_line(tmp_path, capsys):
     assert "--max-order 4" in err
 
 
+def test_near_collinear_lenslets_are_lowered_or_refused(tmp_path, capsys):
+    rng = np.random.default_rng(7)
+    x = np.arange(-2.8, 2.81, 0.4)
+    y = rng.normal(0.0, 0.05, x.size)  # 0.05 mm off a line
+    c = rng.normal(0, 0.2, n_modes(4))
+    c[0] = 0
+    path = _slope_file(tmp_path, x, y, c)
+    code, out, err = run(capsys, "fit", path, "--json")
+    assert code == 0 and err.count("\n") == 1
+    assert "order 1 at most, not 6" in err and "near a line" in err
+    assert json.loads(out)["max_order"] == 1
+    code, out, err = run(capsys, "fit", path, "--strict")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "near a line" in err and "--max-order 1" in err
+
+
 def test_fit_centre_finds_a_decentred_pupil(tmp_path, capsys):
     centre = (0.5, -0.4)
     x, y = _grid(0.4, centre)

@@ -10,10 +10,12 @@ from vrr.aberrometer import read_coefficients, write_eye
 from vrr.errors import VrrInputError
 from vrr.fit import (
     COND_MAX,
+    SPREAD_MIN,
     FitWarning,
     design_matrix,
     fit,
     fit_listing,
+    sample_spread,
     support_centre,
     supported_order,
 )
@@ -360,6 +362,63 @@ def test_supported_order_uses_the_condition_number_threshold():
     assert order == 8 and cond < 100 and reason is None  # 60 lenslets, order 8: ~63
     order, cond, reason = supported_order(A, "slopes", 8, cond_max=10)
     assert order == 6 and cond <= 10 and "exceeds 10" in reason
+
+
+def _near_line(seed=2, jitter=0.05, angle_deg=0.0):
+    """15 lenslets 0.4 mm apart along a line through the centre, each jittered ``jitter`` mm
+    (Gaussian, seeded) across it, the line at ``angle_deg`` to x."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(-2.8, 2.81, 0.4)
+    d = rng.normal(0.0, jitter, t.size)
+    a = np.radians(angle_deg)
+    return t * np.cos(a) - d * np.sin(a), t * np.sin(a) + d * np.cos(a)
+
+
+@pytest.mark.parametrize("angle", [0.0, 90.0, 37.0])
+def test_near_collinear_lenslets_support_only_tilt(angle):
+    # lenslets 0.05 mm off a line were fitted at order 3, condition number ~950, with
+    # coefficients of 20 µm for a truth of 0.3: the condition number (of unit-norm columns)
+    # passed them. The samples' spread across the line (1-2 % of the radius) does not.
+    c = _coefficients(order=4, seed=0, scale=0.2)
+    c[0] = 0.0
+    x, y = _near_line(angle_deg=angle)
+    m = _slope_measurement(c, x, y, noise=0.02, seed=2)
+    A = design_matrix("slopes", x / R, y / R, 6, radius_mm=R)
+    assert supported_order(A, "slopes", 6)[0] >= 2  # what the condition number alone allows
+    assert sample_spread(x / R, y / R) < 0.2 * SPREAD_MIN
+    with pytest.warns(FitWarning, match=r"order 1 at most, not 6 \(the 15 lenslets lie near a "
+                                        r"line: their spread across it is 1.\d* % of the pupil"):
+        res = fit(m)
+    assert res.max_order == 1 and res.coefficients_um.size == 3
+    assert res.condition_number < 1.5
+    assert np.abs(res.coefficients_um).max() < 1.0  # tilt (+ what the line sees of the rest)
+    with pytest.raises(VrrInputError, match="--max-order 1"):
+        fit(m, strict=True)
+    assert fit(m, max_order=1, strict=True).max_order == 1  # tilt is measured on a line too
+
+
+def test_near_collinear_map_supports_only_piston():
+    # a map's y-tilt column on three rows of samples is tiny but orthogonal to the rest, so the
+    # condition number (unit-norm columns) passes order 1 and more
+    c = np.array([0.2, 0.1, -0.3, 0.05, 0.2, 0.1])
+    x = np.tile(np.linspace(-2.9, 2.9, 59), 3)
+    y = np.repeat([-0.1, 0.0, 0.1], 59)
+    m = Measurement("map", x, y, wavefront(c, x / R, y / R), PUPIL, 550.0)
+    A = design_matrix("map", x / R, y / R, 2)
+    assert supported_order(A, "map", 2)[0] >= 1
+    with pytest.warns(FitWarning, match="order 0 at most, not 2 .*177 samples lie near a line"):
+        res = fit(m, max_order=2)
+    assert res.max_order == 0
+
+
+def test_spread_of_well_sampled_pupils_is_far_above_the_floor():
+    x, y = _lenslets()
+    assert sample_spread(x / R, y / R) == pytest.approx(0.46, abs=0.01)  # 148 lenslets
+    x, y = _sparse_array()
+    assert sample_spread(x / R, y / R) > 3 * SPREAD_MIN
+    W, s = _grid_map(np.zeros(1), n=5)
+    m = map_to_measurement(W, sample_mm=s, pupil_mm=PUPIL)
+    assert sample_spread(m.x_mm / R, m.y_mm / R) > 3 * SPREAD_MIN
 
 
 # --- lenslet averaging ---------------------------------------------------------------------------

@@ -47,8 +47,13 @@ pupil, 0.4 mm lenslets: 1.5; a map 60 samples across: 1.04); sampling too sparse
 shows up as exact rank deficiency (10¹⁵–10¹⁶: a minimum-norm or ridge solution would then be
 wrong in the low orders) or, just before it, as a near-singular design of some tens to a few
 hundred; past 1e3 the worst-resolved combination of modes amplifies the data noise a
-thousandfold, which no aberrometer's data survive. A lowered fit never returns low-order
-coefficients from an unsupported model.
+thousandfold, which no aberrometer's data survive. (3) Beyond the lowest order, the samples
+must spread across the pupil in both directions: their RMS spread along their narrowest
+principal axis (:func:`sample_spread`) is at least ``SPREAD_MIN`` = 0.1 of the pupil radius (a
+filled pupil: 0.5). Samples near a line support the lowest order only (piston for a map, tilt
+for slopes): column normalisation hides what they miss (lenslets 0.05 mm off a line passed (2)
+at order 3 with a condition number of ~950 and came out with 20 µm coefficients for a 0.3 µm
+eye). A lowered fit never returns low-order coefficients from an unsupported model.
 
 References
 ----------
@@ -71,11 +76,17 @@ from .errors import VrrInputError
 from .measurements import Measurement
 from .zernike import ansi_j_to_nm, n_modes, order_of, zernike_basis
 
-__all__ = ["COND_MAX", "MAX_ORDER", "FitWarning", "FitResult", "design_matrix", "fit",
-           "supported_order", "fit_listing"]
+__all__ = ["COND_MAX", "MAX_ORDER", "SPREAD_MIN", "FitWarning", "FitResult", "design_matrix",
+           "fit", "supported_order", "sample_spread", "fit_listing"]
 
 #: Largest condition number (column-normalised design matrix) an order may have to be fitted.
 COND_MAX = 1e3
+
+#: Smallest spread of the samples across their narrowest direction (RMS distance from their mean
+#: along the minor principal axis), as a fraction of the pupil radius, for any order beyond the
+#: lowest: a filled pupil has 0.5, a half pupil 0.26, three rows of 0.4 mm lenslets over a 6 mm
+#: pupil 0.11; samples within about ±0.17 r of a line have less.
+SPREAD_MIN = 0.1
 
 #: Largest radial order ``fit`` accepts (231 modes; far beyond any aberrometer).
 MAX_ORDER = 20
@@ -266,7 +277,22 @@ def _condition(R, k):
     return math.inf if s[-1] <= s[0] * 1e-300 or s[-1] == 0 else float(s[0] / s[-1])
 
 
-def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
+def sample_spread(u, v) -> float:
+    """RMS spread of points along their narrowest direction: the square root of the smaller
+    eigenvalue of their covariance (in the units of ``u``, ``v``; a filled unit disc: 0.5).
+
+    Near 0 for points on or near a line, whatever its direction: then no mode that varies across
+    the line can be told from one that does not.
+    """
+    pts = np.column_stack([np.asarray(u, dtype=float).ravel(), np.asarray(v, dtype=float).ravel()])
+    if pts.shape[0] < 2:
+        return 0.0
+    cov = np.cov(pts, rowvar=False, bias=True)
+    return float(math.sqrt(max(np.linalg.eigvalsh(cov)[0], 0.0)))
+
+
+def supported_order(A, kind, max_order, *, cond_max=COND_MAX, points=None,
+                    spread_min=SPREAD_MIN):
     """Highest order ≤ ``max_order`` the design matrix supports, its condition number and why
     higher orders are not supported.
 
@@ -274,6 +300,14 @@ def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
     ----------
     A : ndarray
         :func:`design_matrix` through ``max_order``.
+    points : (u, v), optional
+        The sample points, normalised to the pupil radius. When their spread across their
+        narrowest direction (:func:`sample_spread`) is under ``spread_min``, they lie near a
+        line and support the lowest order only (piston for a map, tilt for slopes): the column
+        normalisation of the condition number hides this (a map's y-tilt column on a jittered
+        x-line is tiny but orthogonal to the rest; for slopes defocus and astigmatism differ only
+        in ∂W/∂y ∝ y), and fits of such data at condition numbers of 45–950 came out 10–75×
+        the true coefficients.
 
     Returns
     -------
@@ -286,7 +320,17 @@ def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
     safe = np.where(norms > 0, norms, 1.0)
     R = np.linalg.qr(A / safe, mode="r")
     reason = None
-    for order in range(max_order, first - 1, -1):
+    top = max_order
+    if points is not None and max_order > first:
+        spread = sample_spread(*points)
+        if spread < spread_min:
+            top = first
+            what = "samples" if kind == "map" else "lenslets"
+            reason = (f"the {np.size(points[0])} {what} lie near a line: their spread across it "
+                      f"is {100 * spread:.2g} % of the pupil radius, under "
+                      f"{100 * spread_min:.0f} %, so modes that differ across it cannot be told "
+                      "apart")
+    for order in range(top, first - 1, -1):
         k = n_modes(order) - first
         if A.shape[0] <= k:
             reason = (f"{A.shape[0]} values for {k} unknowns at order {order}; a fit needs more "
@@ -620,7 +664,8 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     A_full = design_matrix(m.kind, u[inside], v[inside], max_order, radius_mm=r,
                            lenslet_mm=lenslet_mm)
     b = _data_vector(m, inside)
-    order, cond, reason = supported_order(A_full, m.kind, max_order, cond_max=cond_max)
+    order, cond, reason = supported_order(A_full, m.kind, max_order, cond_max=cond_max,
+                                          points=(u[inside], v[inside]))
     lowest = "piston" if first == 0 else "tilt"
     if order < 0:
         raise VrrInputError(f"{where}: too few data to fit even order {first} ({lowest}): "
