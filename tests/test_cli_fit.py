@@ -187,6 +187,10 @@ def test_near_collinear_lenslets_are_lowered_or_refused(tmp_path, capsys):
     code, out, err = run(capsys, "fit", path, "--strict")
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "near a line" in err and "--max-order 1" in err
+    # nor do they locate the pupil (the centre came out at -208 195 mm)
+    code, out, err = run(capsys, "fit", path, "--fit-centre", "--max-order", "1")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "cannot find the pupil centre" in err and "near a line" in err
 
 
 def test_fit_centre_finds_a_decentred_pupil(tmp_path, capsys):

@@ -397,6 +397,32 @@ def test_near_collinear_lenslets_support_only_tilt(angle):
     assert fit(m, max_order=1, strict=True).max_order == 1  # tilt is measured on a line too
 
 
+def test_fit_centre_is_refused_on_near_collinear_samples():
+    # a circle through lenslets 0.05 mm off a line put the centre at -120 to -600 mm
+    for seed in range(4):
+        x, y = _near_line(seed=seed)
+        m = _slope_measurement(np.array([0, 0.1, 0.2, 0.0, 0.3]), x, y)
+        with pytest.raises(VrrInputError, match="cannot find the pupil centre: the 15 lenslets "
+                                                "lie near a line") as info:
+            fit(m, fit_centre=True)
+        assert "--fit-centre" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_fit_centre_is_bounded_to_the_samples(monkeypatch):
+    import vrr.fit
+
+    x, y = _lenslets()
+    m = _slope_measurement(np.array([0, 0.1, 0.2, 0.0, 0.3]), x, y, spacing_mm=0.4)
+    monkeypatch.setattr(vrr.fit, "support_centre", lambda *a: (-208195.0, 0.1))
+    with pytest.raises(VrrInputError, match=r"the one fitted, \(-208195.000, \+0.100\) mm, lies "
+                                            r"outside the region the lenslets cover \(x -2.800 to "
+                                            r"\+2.800"):
+        fit(m, fit_centre=True)
+    monkeypatch.setattr(vrr.fit, "support_centre", lambda *a: (2.7, -2.7))  # a corner: inside
+    with pytest.warns(FitWarning, match="lie outside the 6 mm pupil about"):
+        assert fit(m, fit_centre=True, max_order=1).centre_offset_mm == (2.7, -2.7)
+
+
 def test_near_collinear_map_supports_only_piston():
     # a map's y-tilt column on three rows of samples is tiny but orthogonal to the rest, so the
     # condition number (unit-norm columns) passes order 1 and more

@@ -32,6 +32,9 @@ over centre d and radius ρ, by nlopt L-BFGS with analytic gradients. Either way
 found to the quantisation of the sampling: about a fifteenth of the lenslet pitch on average and
 at worst a sixth (0.026 and 0.063 mm at 0.4 mm pitch over 200 random offsets); for a map it is
 the map's own centre. The coefficients are then exactly those of the data about the centre found.
+Where the samples cannot locate the pupil the fit refuses: samples near a line (a circle
+through them can sit anywhere along its normal: 10⁵ mm away was found) or a centre outside
+the samples' bounding box, widened by half a spacing.
 
 **Which points.** Samples farther than r + half a spacing from the centre lie outside the pupil
 and are left out, with a warning.
@@ -576,6 +579,36 @@ def edge_circle(x, y, spacing):
 # The fit
 
 
+def _fitted_centre(m, r, where, what):
+    """The pupil centre (mm) from where the samples are (:func:`support_centre`), bounded to them.
+
+    Refused when it cannot be determined: samples near a line (spread across it under
+    ``SPREAD_MIN`` of the pupil radius: a circle through them can be anywhere along the normal,
+    and was found 10⁵ mm away) or a centre outside the samples' bounding box widened by half a
+    spacing (the samples then do not surround the pupil they are said to cover).
+    """
+    spread = sample_spread(m.x_mm / r, m.y_mm / r)
+    if m.n_points >= 3 and spread < SPREAD_MIN:
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the {m.n_points} {what} lie "
+                            f"near a line (spread across it {100 * spread:.2g} % of the pupil "
+                            f"radius, under {100 * SPREAD_MIN:.0f} %), which does not say where "
+                            "the pupil is; leave out --fit-centre")
+    centre = support_centre(m.x_mm, m.y_mm, m.spacing_mm)
+    if centre is None:
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the samples cover no "
+                            "area (too few, or all on a line); leave out --fit-centre")
+    margin = 0.5 * (m.spacing_mm or 0.0)
+    lo = (m.x_mm.min() - margin, m.y_mm.min() - margin)
+    hi = (m.x_mm.max() + margin, m.y_mm.max() + margin)
+    if not all(a - 1e-9 <= c <= b + 1e-9 for a, c, b in zip(lo, centre, hi, strict=True)):
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the one fitted, "
+                            f"({centre[0]:+.3f}, {centre[1]:+.3f}) mm, lies outside the region "
+                            f"the {what} cover (x {lo[0]:+.3f} to {hi[0]:+.3f}, y {lo[1]:+.3f} to "
+                            f"{hi[1]:+.3f} mm), so they do not locate the pupil; leave out "
+                            "--fit-centre")
+    return centre
+
+
 def _warn(found, message):
     found.append(message)
     warnings.warn(message, FitWarning, stacklevel=3)
@@ -597,6 +630,8 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     fit_centre : bool
         Find the pupil centre offset (dx, dy), mm, from the region the samples cover, jointly
         with the coefficients (see the module docstring: the misfit alone cannot locate it).
+        Refused when the samples cannot locate it: near a line (``SPREAD_MIN``), or a centre
+        outside their bounding box (widened by half a spacing).
     strict : bool
         Refuse (``VrrInputError``) instead of lowering the order when the data do not support it.
     cond_max : float
@@ -638,16 +673,13 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     found = []
     r = m.pupil_mm / 2.0
     centre = (0.0, 0.0)
+    what = "lenslets" if m.kind == "slopes" else "samples"
     if fit_centre:
-        centre = support_centre(m.x_mm, m.y_mm, m.spacing_mm)
-        if centre is None:
-            raise VrrInputError(f"{where}: cannot find the pupil centre: the samples cover no "
-                                "area (too few, or all on a line); leave out --fit-centre")
+        centre = _fitted_centre(m, r, where, what)
     u = (m.x_mm - centre[0]) / r
     v = (m.y_mm - centre[1]) / r
     tol = 0.5 * (m.spacing_mm or 0.0) / r
     inside = np.hypot(u, v) <= 1.0 + tol + 1e-9
-    what = "lenslets" if m.kind == "slopes" else "samples"
     if not inside.any():
         raise VrrInputError(f"{where}: no {what} lie inside the {m.pupil_mm:g} mm pupil about "
                             f"({centre[0]:+.3f}, {centre[1]:+.3f}) mm; check --pupil-mm")
