@@ -138,6 +138,52 @@ def test_eye_json_contract(capsys):
     assert s["pupil_mm"] == 6 and s["wavelength_nm"] == 550
 
 
+def test_eye_of_unknown_side_is_shown_so_and_never_mirrored(capsys):
+    base = ["eye", EYE, "--pupil-mm", "2"]  # ISETBio's eyes record no side
+    code, out, err = run(capsys, *base)
+    assert code == 0, err
+    assert out.splitlines()[0].startswith(f"eye           {EYE} (side unknown)")
+    code, out, err = run(capsys, *base, "--json")
+    assert code == 0, err
+    plain = json.loads(out)
+    assert plain["side"] is None
+    # --eye-side OS takes the data as OS: labelled, not mirrored (J45 keeps its sign)
+    code, out, err = run(capsys, *base, "--json", "--eye-side", "OS")
+    assert code == 0, err
+    labelled = json.loads(out)
+    assert labelled["side"] == "OS" and plain["refraction"]["J45"] != 0
+    assert labelled["refraction"] == plain["refraction"]
+
+
+def _cli_eye(*argv):
+    from vrr.cli import _load_eye, build_parser
+
+    args = build_parser().parse_args(["eye", *argv, "--pupil-mm", "2"])
+    return _load_eye(args, args.eye)
+
+
+def test_eye_side_mirrors_only_an_eye_of_recorded_side():
+    tsv = ["wavefronts/sampleZernikeCoeffs.tsv", "--eye-index", "3", "--eye-pupil-mm", "6",
+           "--eye-wavelength-nm", "550"]
+    for argv in ([EYE], tsv):
+        eye = _cli_eye(*argv)
+        labelled = _cli_eye(*argv, "--eye-side", "OS")
+        assert (eye.side, labelled.side) == (None, "OS")
+        np.testing.assert_array_equal(labelled.coefficients_um, eye.coefficients_um)
+    od = _cli_eye("wavefronts/indiana_60_OD_r00.csv")
+    os_ = _cli_eye("wavefronts/indiana_60_OD_r00.csv", "--eye-side", "OS")
+    assert (od.side, os_.side) == ("OD", "OS")
+    np.testing.assert_array_equal(os_.coefficients_um, od.mirrored().coefficients_um)
+    assert os_.coefficients_um[3] == -od.coefficients_um[3] != 0  # oblique astigmatism flips
+
+
+def test_eye_side_help_says_an_unknown_side_is_labelled(capsys):
+    with pytest.raises(SystemExit):
+        main(["eye", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "records no side" in out and "not mirrored" in out
+
+
 def test_eye_from_a_multi_eye_file(capsys):
     code, out, err = run(capsys, "eye", "wavefronts/sampleZernikeCoeffs.tsv", "--eye-index", "3",
                          "--eye-pupil-mm", "6", "--eye-wavelength-nm", "550", "--pupil-mm", "4",

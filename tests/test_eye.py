@@ -164,6 +164,59 @@ def test_astigmat_case():
     assert r["cylinder"] == pytest.approx(-2.0, abs=0.01)
 
 
+def _unknown_side_eyes(tmp_path):
+    bare = tmp_path / "bare.txt"
+    bare.write_text("0\n0\n0\n0.1\n0.2\n-0.05\n0\n0\n0.08\n")
+    return [Eye.from_file("wavefronts/isetbio_eye2.csv"),
+            Eye.from_file("wavefronts/sampleZernikeCoeffs.tsv", eye_index=3, pupil_mm=6.0,
+                          wavelength_nm=550.0),
+            Eye.from_file(bare, pupil_mm=6.0, wavelength_nm=550.0)]
+
+
+def test_an_eye_whose_side_is_not_recorded_is_side_unknown(tmp_path):
+    # these eyes were shown as OD, and --eye-side OS then mirrored them
+    eyes = _unknown_side_eyes(tmp_path)
+    assert eyes[-1].summary(2.0)["side"] is None  # (vrr eye --json: null)
+    for eye in eyes:
+        assert eye.side is None and eye.side_label == "side unknown"
+        assert "side unknown" in repr(eye) and "OD" not in repr(eye)
+        flipped = eye.mirrored()  # asked for explicitly: the data mirror, the side stays unknown
+        assert flipped.side is None and flipped.coefficients_um[8] == -eye.coefficients_um[8]
+        for side in ("OS", "od"):  # taken as that side: labelled, the data unchanged
+            labelled = eye.as_side(side)
+            assert labelled.side == side.upper()
+            np.testing.assert_array_equal(labelled.coefficients_um, eye.coefficients_um)
+    assert Eye(np.zeros(6), 6.0, 550.0, None).side is None
+    assert Eye(np.zeros(6), 6.0, 550.0).side == "OD"  # the constructor's default is unchanged
+
+
+def test_an_eye_of_known_side_is_still_mirrored():
+    od = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
+    assert od.side == "OD" and "OD" in repr(od)
+    os_ = od.as_side("OS")
+    assert os_.side == "OS" and os_.coefficients_um[8] == -od.coefficients_um[8]
+    assert od.as_side("OD") is od
+    from_file = Eye.from_file("wavefronts/indiana_60_OD_r00.csv", side="OS")
+    np.testing.assert_array_equal(from_file.coefficients_um, os_.coefficients_um)
+    unknown = Eye.from_file("wavefronts/isetbio_eye2.csv", side="OS")
+    np.testing.assert_array_equal(unknown.coefficients_um,
+                                  Eye.from_file("wavefronts/isetbio_eye2.csv").coefficients_um)
+    assert unknown.side == "OS"
+
+
+def test_an_eye_of_unknown_side_still_simulates_and_explains():
+    from vrr.scene import scene_from_arrays
+    from vrr.simulate import simulate
+
+    eye = Eye.from_file("wavefronts/isetbio_eye2.csv")
+    lines = []
+    s = scene_from_arrays(np.full((16, 16, 3), 0.5, np.float32), np.ones((16, 16), np.float32),
+                          pixel_pitch_rad=2.0 * math.pi / (180 * 60))
+    img = simulate(s, eye, pupil_mm=2.0, focus_m=1.0, monochromatic_nm=550.0,
+                   explain=lines.append)
+    assert img.shape == (16, 16, 3) and lines[0].startswith("eye: wavefronts/isetbio_eye2.csv")
+
+
 @pytest.mark.parametrize(("kw", "match"), [
     (dict(pupil_mm=-1.0), "pupil_mm"),
     (dict(wavelength_nm=100.0), "wavelength_nm"),

@@ -488,6 +488,13 @@ def test_result_becomes_a_record_and_an_eye(tmp_path):
     eye = res.to_eye()
     assert eye.side == "OS" and eye.pupil_mm == PUPIL
     np.testing.assert_array_equal(eye.coefficients_um, res.coefficients_um)
+    od = res.to_eye(side="OD")  # the other recorded side: mirrored, as Eye.as_side does
+    assert od.side == "OD" and od.coefficients_um[8] == -res.coefficients_um[8]
+    unknown = fit(_slope_measurement(c, x, y), max_order=4)  # no eye in the file
+    assert unknown.to_eye().side is None and unknown.summary()["eye"] is None
+    labelled = unknown.to_eye(side="OS")
+    assert labelled.side == "OS"
+    np.testing.assert_array_equal(labelled.coefficients_um, unknown.coefficients_um)
     s = res.summary()
     assert set(s) >= {"coefficients_um", "pupil_mm", "residual_rms_um", "max_order",
                       "condition_number"}

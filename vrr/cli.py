@@ -76,7 +76,9 @@ def _add_eye_options(p, *, positional=False):
     p.add_argument("--eye-index", type=_index, metavar="K",
                    help="which eye of a multi-eye file (0-based, in the file's own layout)")
     p.add_argument("--eye-side", choices=("OD", "OS"),
-                   help="show the eye as this side (mirrors the data when it is the other side)")
+                   help="show the eye as this side: an eye recorded as the other side is "
+                        "mirrored; an eye whose file records no side (ISETBio's eyes, bare "
+                        "lists) is taken as this side, labelled, not mirrored")
 
 
 def _load_eye(args, path):
@@ -129,7 +131,7 @@ def _cmd_eye(args):
         return 0
     r, p = s["refraction"], s["paraxial_refraction"]
     lines = [
-        f"eye           {s['name']} ({s['side']}), data at {s['wavelength_nm']:g} nm, "
+        f"eye           {s['name']} ({eye.side_label}), data at {s['wavelength_nm']:g} nm, "
         f"measured over {s['measured_pupil_mm']} mm",
         f"pupil         {s['pupil_mm']:g} mm",
         f"refraction    {r['sphere']:+.2f} DS {r['cylinder']:+.2f} DC × {r['axis']:.0f}°   "

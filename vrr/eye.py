@@ -1,9 +1,10 @@
 """The Eye: measured Zernike coefficients at a pupil and wavelength, and what follows from them.
 
 An :class:`Eye` holds OSA coefficients (µm) over the pupil diameter they were measured on and the
-wavelength they refer to, with its side (OD/OS). From them: coefficients at any smaller pupil
-(exact rescaling), refraction (second-order and paraxial), RMS, Strehl ratio, best focus by a
-through-focus search, accommodation, correction, and PSFs at any wavelength with the eye's
+wavelength they refer to, with its side (OD/OS, or None when the file does not record it: "side
+unknown"; such an eye is never mirrored, only labelled). From them: coefficients at any smaller
+pupil (exact rescaling), refraction (second-order and paraxial), RMS, Strehl ratio, best focus by
+a through-focus search, accommodation, correction, and PSFs at any wavelength with the eye's
 longitudinal chromatic aberration. Conventions are those of the README (ANSI Z80.28 / ISO 24157).
 
 Focusing (``focus_m``): the eye accommodates ``A = clamp(best_focus_d + 1/M, 0, amplitude)``; an
@@ -96,7 +97,7 @@ def _refraction_from(c, pupil_mm, paraxial):
             "cylinder": float(cyl), "axis": float(axis)}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Eye:
     """An eye's measured aberrations.
 
@@ -110,8 +111,10 @@ class Eye:
     wavelength_nm : float
         Wavelength λ0 the coefficients refer to, nm (the eye is in the state measured there;
         chromatic aberration is relative to it).
-    side : {'OD', 'OS'}
-        Right or left eye (same examiner's axes for both).
+    side : {'OD', 'OS'} or None
+        Right or left eye (same examiner's axes for both); None when not recorded ("side
+        unknown": ISETBio's eyes, bare lists). An eye of unknown side is never mirrored:
+        :meth:`as_side` labels it.
     name : str
         A label (file name, case name).
     age_years : float, optional
@@ -121,7 +124,7 @@ class Eye:
     coefficients_um: np.ndarray
     pupil_mm: float
     wavelength_nm: float = 550.0
-    side: str = "OD"
+    side: str | None = "OD"
     name: str = ""
     age_years: float | None = None
     meta: dict = field(default_factory=dict, compare=False)
@@ -145,15 +148,29 @@ class Eye:
             raise VrrInputError(f"{self._label()}`wavelength_nm` must be within 300–1100 nm; "
                                 f"got {self.wavelength_nm}")
         object.__setattr__(self, "wavelength_nm", w)
-        side = str(self.side).upper()
-        if side not in SIDES:
-            raise VrrInputError(f"{self._label()}`side` must be OD or OS; got {self.side!r}")
-        object.__setattr__(self, "side", side)
+        if self.side is not None:
+            side = str(self.side).upper()
+            if side not in SIDES:
+                raise VrrInputError(f"{self._label()}`side` must be OD, OS or None (unknown); "
+                                    f"got {self.side!r}")
+            object.__setattr__(self, "side", side)
         if self.age_years is not None:
             accommodation_amplitude_d(self.age_years)
 
     def _label(self):
         return f"{self.name}: " if self.name else ""
+
+    @property
+    def side_label(self) -> str:
+        """'OD', 'OS' or 'side unknown' (for display)."""
+        return self.side or "side unknown"
+
+    def __repr__(self):
+        pupil = "any pupil" if math.isinf(self.pupil_mm) else f"{self.pupil_mm:g} mm"
+        return (f"Eye({self.name or 'unnamed'!r}, {self.side_label}, {pupil}, "
+                f"{self.wavelength_nm:g} nm, {self.coefficients_um.size} coefficient"
+                + ("" if self.coefficients_um.size == 1 else "s")
+                + (f", {self.age_years:g} years" if self.age_years is not None else "") + ")")
 
     # ---- construction -------------------------------------------------------------------------
     @classmethod
@@ -167,7 +184,9 @@ class Eye:
         """Read an eye from a coefficient file (formats: ``wavefronts/README.md``).
 
         ``pupil_mm`` (mm) and ``wavelength_nm`` (nm) say what a bare list was measured at and
-        override what a self-describing file carries.
+        override what a self-describing file carries. The side is the file's (None when it
+        records none); ``side`` puts the eye in that side's orientation as :meth:`as_side` does
+        (mirrored from the other recorded side, labelled when the side is unknown).
         """
         from .aberrometer import read_coefficients
 
@@ -180,8 +199,9 @@ class Eye:
         if wl is None:
             raise VrrInputError(f"{path}: the file does not say its wavelength; pass "
                                 "--eye-wavelength-nm (the wavelength the coefficients refer to)")
-        return cls(rec.coefficients_um, pupil, wl, side or rec.side or "OD",
-                   name=str(path), age_years=rec.age_years, meta=dict(rec.meta))
+        eye = cls(rec.coefficients_um, pupil, wl, rec.side, name=str(path),
+                  age_years=rec.age_years, meta=dict(rec.meta))
+        return eye if side is None else eye.as_side(side)
 
     # ---- transformations ----------------------------------------------------------------------
     @property
@@ -189,15 +209,22 @@ class Eye:
         return not np.any(self.coefficients_um)
 
     def mirrored(self) -> Eye:
-        """The same eye data mirrored left/right, labelled as the other side (OD ↔ OS)."""
-        other = "OS" if self.side == "OD" else "OD"
+        """The same eye data mirrored left/right, labelled as the other side (OD ↔ OS).
+
+        An eye of unknown side has its data mirrored and its side left unknown (there is no
+        "other side" to name); :meth:`as_side` never mirrors such an eye.
+        """
+        other = None if self.side is None else "OS" if self.side == "OD" else "OD"
         return replace(self, coefficients_um=mirror_x(self.coefficients_um), side=other)
 
     def as_side(self, side) -> Eye:
-        """This eye in ``side``'s orientation (mirrored when it is the other side)."""
+        """This eye in ``side``'s orientation: mirrored when it is the other (recorded) side;
+        an eye of unknown side is taken as ``side`` and only labelled (its data unchanged)."""
         side = str(side).upper()
         if side not in SIDES:
             raise VrrInputError(f"`side` must be OD or OS; got {side!r}")
+        if self.side is None:
+            return replace(self, side=side)
         return self if side == self.side else self.mirrored()
 
     def at_pupil(self, pupil_mm) -> Eye:
@@ -337,7 +364,7 @@ class Eye:
         e = self.at_pupil(pupil_mm)
         return {
             "name": self.name,
-            "side": self.side,
+            "side": self.side,  # None: side unknown
             "pupil_mm": float(pupil_mm),
             "measured_pupil_mm": None if math.isinf(self.pupil_mm) else self.pupil_mm,
             "wavelength_nm": self.wavelength_nm,

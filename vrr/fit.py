@@ -205,15 +205,19 @@ class FitResult:
             side=self.side if side is None else side, source="", meta=meta)
 
     def to_eye(self, *, wavelength_nm=None, side=None):
-        """The fit as an :class:`~vrr.eye.Eye` (needs a wavelength, nm; side defaults to OD)."""
+        """The fit as an :class:`~vrr.eye.Eye` (needs a wavelength, nm). Its side is the
+        measurement's (None, "side unknown", when not recorded); ``side`` puts the eye in that
+        side's orientation (:meth:`~vrr.eye.Eye.as_side`: mirrored from the other recorded side,
+        labelled when unknown)."""
         from .eye import Eye
 
         wl = self.wavelength_nm if wavelength_nm is None else wavelength_nm
         if wl is None:
             raise VrrInputError(f"{self.source or 'fit'}: the measurement does not say its "
                                 "wavelength; pass wavelength_nm (--wavelength-nm)")
-        return Eye(self.coefficients_um, self.pupil_mm, wl, side or self.side or "OD",
-                   name=self.source, meta=dict(self.meta))
+        eye = Eye(self.coefficients_um, self.pupil_mm, wl, self.side, name=self.source,
+                  meta=dict(self.meta))
+        return eye if side is None else eye.as_side(side)
 
 
 # ---------------------------------------------------------------------------------------------
