@@ -235,7 +235,8 @@ def read_regular_file(path, what):
     """
     path = Path(path)
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        # O_BINARY: Windows' os.open is text mode otherwise (CRLF folded, Ctrl-Z read as EOF)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
         raise VrrInputError(f"{path}: no such file; check the path") from None
     except IsADirectoryError:
