@@ -139,6 +139,53 @@ def test_eye_json_contract(capsys):
     assert s["pupil_mm"] == 6 and s["wavelength_nm"] == 550
 
 
+def test_eye_of_unknown_side_is_shown_so_and_never_mirrored(capsys):
+    base = ["eye", EYE, "--pupil-mm", "2"]  # ISETBio's eyes record no side
+    code, out, err = run(capsys, *base)
+    assert code == 0, err
+    assert out.splitlines()[0].startswith(f"eye           {EYE} (side unknown)")
+    code, out, err = run(capsys, *base, "--json")
+    assert code == 0, err
+    plain = json.loads(out)
+    assert plain["side"] is None
+    # --eye-side OS takes the data as OS: labelled, not mirrored (J45 keeps its sign)
+    code, out, err = run(capsys, *base, "--json", "--eye-side", "OS")
+    assert code == 0, err
+    labelled = json.loads(out)
+    assert labelled["side"] == "OS" and plain["refraction"]["J45"] != 0
+    assert labelled["refraction"] == plain["refraction"]
+
+
+def _cli_eye(capsys, *argv):
+    """What `vrr eye ... --json` says of the eye: its side and its refraction over 2 mm."""
+    code, out, err = run(capsys, "eye", *argv, "--pupil-mm", "2", "--json")
+    assert code == 0, err
+    s = json.loads(out)
+    return s["side"], s["refraction"]
+
+
+def test_eye_side_mirrors_only_an_eye_of_recorded_side(capsys):
+    tsv = ["wavefronts/sampleZernikeCoeffs.tsv", "--eye-index", "3", "--eye-pupil-mm", "6",
+           "--eye-wavelength-nm", "550"]
+    for argv in ([EYE], tsv):
+        side, refraction = _cli_eye(capsys, *argv)
+        labelled, same = _cli_eye(capsys, *argv, "--eye-side", "OS")
+        assert (side, labelled) == (None, "OS")
+        assert same == refraction  # labelled, not mirrored
+    od, r_od = _cli_eye(capsys, "wavefronts/indiana_60_OD_r00.csv")
+    os_, r_os = _cli_eye(capsys, "wavefronts/indiana_60_OD_r00.csv", "--eye-side", "OS")
+    assert (od, os_) == ("OD", "OS")
+    assert r_os["J45"] == pytest.approx(-r_od["J45"]) and r_od["J45"] != 0  # mirrored: J45 flips
+    assert r_os["J0"] == pytest.approx(r_od["J0"]) and r_os["M"] == pytest.approx(r_od["M"])
+
+
+def test_eye_side_help_says_an_unknown_side_is_labelled(capsys):
+    with pytest.raises(SystemExit):
+        main(["eye", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "records no side" in out and "not mirrored" in out
+
+
 def test_eye_from_a_multi_eye_file(capsys):
     code, out, err = run(capsys, "eye", "wavefronts/sampleZernikeCoeffs.tsv", "--eye-index", "3",
                          "--eye-pupil-mm", "6", "--eye-wavelength-nm", "550", "--pupil-mm", "4",
@@ -156,3 +203,32 @@ def test_console_script_runs_and_exits_2_without_traceback(tmp_path):
                          capture_output=True, text=True, env=env)
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
+def test_eye_file_that_is_a_fifo_is_refused_at_once(tmp_path, capsys):
+    import threading
+
+    fifo = tmp_path / "eye.csv"
+    os.mkfifo(fifo)
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(code=main(
+        ["eye", str(fifo), "--pupil-mm", "6", "--eye-pupil-mm", "6",
+         "--eye-wavelength-nm", "550"])), daemon=True)
+    thread.start()
+    thread.join(10)
+    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        thread.join(10)
+        pytest.fail("vrr eye blocked on a FIFO")
+    _, err = capsys.readouterr()
+    assert box["code"] == 2 and err.count("\n") == 1 and "FIFO" in err and str(fifo) in err
+
+
+def test_eye_bare_list_over_the_cap_is_one_line_exit_2(tmp_path, capsys):
+    big = tmp_path / "big.txt"
+    big.write_text("0\n" * 10_001)
+    code, _, err = run(capsys, "eye", str(big), "--pupil-mm", "6", "--eye-pupil-mm", "6",
+                       "--eye-wavelength-nm", "550")
+    assert code == 2 and err.count("\n") == 1
+    assert "10001 coefficients" in err and "cap of 10000" in err

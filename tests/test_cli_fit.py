@@ -173,6 +173,26 @@ def test_unsupported_order_is_lowered_with_one_warning_line(tmp_path, capsys):
     assert "--max-order 4" in err
 
 
+def test_near_collinear_lenslets_are_lowered_or_refused(tmp_path, capsys):
+    rng = np.random.default_rng(7)
+    x = np.arange(-2.8, 2.81, 0.4)
+    y = rng.normal(0.0, 0.05, x.size)  # 0.05 mm off a line
+    c = rng.normal(0, 0.2, n_modes(4))
+    c[0] = 0
+    path = _slope_file(tmp_path, x, y, c)
+    code, out, err = run(capsys, "fit", path, "--json")
+    assert code == 0 and err.count("\n") == 1
+    assert "order 1 at most, not 6" in err and "near a line" in err
+    assert json.loads(out)["max_order"] == 1
+    code, out, err = run(capsys, "fit", path, "--strict")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "near a line" in err and "--max-order 1" in err
+    # nor do they locate the pupil (the centre came out at -208 195 mm)
+    code, out, err = run(capsys, "fit", path, "--fit-centre", "--max-order", "1")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "cannot find the pupil centre" in err and "near a line" in err
+
+
 def test_fit_centre_finds_a_decentred_pupil(tmp_path, capsys):
     centre = (0.5, -0.4)
     x, y = _grid(0.4, centre)
@@ -282,6 +302,48 @@ def test_bad_options_exit_2_with_one_line(tmp_path, capsys, monkeypatch, argv, n
     assert code == 2 and out == ""
     assert err.startswith("vrr: error: ") and err.count("\n") == 1 and needle in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("eye", ["case_myope_-3D.csv", "isetbio_eye0.csv", "bare", "json"])
+def test_a_coefficient_file_is_refused_not_fitted_as_a_map(tmp_path, capsys, eye):
+    # case_myope_-3D.csv was read as a 36 × 2 map and "fitted": exit 0, piston 8.8 µm
+    if eye == "bare":
+        path = tmp_path / "eye.txt"
+        path.write_text("0\n0\n0\n-0.12\n0.85\n0.03\n")
+    elif eye == "json":
+        path = tmp_path / "eye.json"
+        path.write_text(json.dumps({"pupil_mm": 6, "coefficients": [0, 0, 0, 0.1, 0.3]}))
+    else:
+        path = ROOT / "wavefronts" / eye
+    code, out, err = run(capsys, "fit", path)
+    assert code == 2 and out == ""
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1
+    assert str(path) in err and "coefficient file" in err and "vrr eye" in err
+
+
+@pytest.mark.parametrize("kind", ["map", "slopes"])
+def test_absurd_values_exit_2_with_one_line_not_an_empty_nlopt_error(tmp_path, capsys, kind):
+    if kind == "map":
+        grid = np.full((9, 9), np.nan)
+        g = np.arange(9) - 4
+        X, Y = np.meshgrid(g, -g)
+        inside = np.hypot(X, Y) <= 4.5
+        grid[inside] = 0.01 * X[inside]
+        grid[4, 4] = 1e300
+        path = tmp_path / "map.csv"
+        np.savetxt(path, grid, delimiter=",")
+        needle = "line 5, column 5"
+    else:
+        x, y = _grid(0.4)
+        path = _slope_file(tmp_path, x, y, np.array([0, 0.1, 0.2, 0.0, 0.3]))
+        lines = path.read_text().splitlines()
+        lines[5] = lines[5].rsplit(",", 1)[0] + ",1e300"
+        path.write_text("\n".join(lines) + "\n")
+        needle = "line 6: dwdy_mrad = 1e+300"
+    code, out, err = run(capsys, "fit", path, "--pupil-mm", "6")
+    assert code == 2 and out == "", err
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1
+    assert needle in err and str(path) in err
 
 
 def test_map_without_a_scale_names_the_options(tmp_path, capsys):

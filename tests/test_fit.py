@@ -7,13 +7,16 @@ import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
+from vrr.optics.eye import Eye
 from vrr.wavefront.coefficients import read_coefficients, write_eye
 from vrr.wavefront.fit import (
     COND_MAX,
+    SPREAD_MIN,
     FitWarning,
     design_matrix,
     fit,
     fit_listing,
+    sample_spread,
     support_centre,
     supported_order,
 )
@@ -270,6 +273,27 @@ def test_robust_fit_of_noise_free_data_is_exact():
     np.testing.assert_allclose(res.coefficients_um, c, rtol=0, atol=1e-9)
 
 
+def test_an_nlopt_failure_never_has_an_empty_message():
+    from vrr.wavefront.fit import minimise
+
+    # a non-finite objective makes nlopt raise its own runtime_error, with no message at all
+    with pytest.raises(RuntimeError, match=r"nlopt L-BFGS failed \(runtime_error, no message\)"):
+        minimise(lambda z: (float("nan"), np.full_like(z, np.nan)), np.zeros(3))
+    # a failure after a finite start keeps the best point evaluated (a failed line search)
+    z = minimise(lambda z: (float(z @ z) if z[0] < 0.5 else float("nan"), 2 * z - 1),
+                  np.zeros(2))
+    assert np.all(np.isfinite(z))
+
+
+def test_large_but_possible_wavefronts_fit_exactly():
+    # 9 mm of wavefront is within MAX_WAVEFRONT_UM: the fit is still the least-squares solution
+    c = _coefficients(order=3)
+    c *= 9e3 / np.nanmax(np.abs(_grid_map(c)[0]))
+    W, s = _grid_map(c)
+    res = fit(map_to_measurement(W, sample_mm=s, pupil_mm=PUPIL), max_order=3)
+    np.testing.assert_allclose(res.coefficients_um, c, rtol=1e-9, atol=1e-6)
+
+
 # --- rank deficiency -----------------------------------------------------------------------------
 
 
@@ -341,6 +365,90 @@ def test_supported_order_uses_the_condition_number_threshold():
     assert order == 6 and cond <= 10 and "exceeds 10" in reason
 
 
+def _near_line(seed=2, jitter=0.05, angle_deg=0.0):
+    """15 lenslets 0.4 mm apart along a line through the centre, each jittered ``jitter`` mm
+    (Gaussian, seeded) across it, the line at ``angle_deg`` to x."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(-2.8, 2.81, 0.4)
+    d = rng.normal(0.0, jitter, t.size)
+    a = np.radians(angle_deg)
+    return t * np.cos(a) - d * np.sin(a), t * np.sin(a) + d * np.cos(a)
+
+
+@pytest.mark.parametrize("angle", [0.0, 90.0, 37.0])
+def test_near_collinear_lenslets_support_only_tilt(angle):
+    # lenslets 0.05 mm off a line were fitted at order 3, condition number ~950, with
+    # coefficients of 20 µm for a truth of 0.3: the condition number (of unit-norm columns)
+    # passed them. The samples' spread across the line (1-2 % of the radius) does not.
+    c = _coefficients(order=4, seed=0, scale=0.2)
+    c[0] = 0.0
+    x, y = _near_line(angle_deg=angle)
+    m = _slope_measurement(c, x, y, noise=0.02, seed=2)
+    A = design_matrix("slopes", x / R, y / R, 6, radius_mm=R)
+    assert supported_order(A, "slopes", 6)[0] >= 2  # what the condition number alone allows
+    assert sample_spread(x / R, y / R) < 0.2 * SPREAD_MIN
+    with pytest.warns(FitWarning, match=r"order 1 at most, not 6 \(the 15 lenslets lie near a "
+                                        r"line: their spread across it is 1.\d* % of the pupil"):
+        res = fit(m)
+    assert res.max_order == 1 and res.coefficients_um.size == 3
+    assert res.condition_number < 1.5
+    assert np.abs(res.coefficients_um).max() < 1.0  # tilt (+ what the line sees of the rest)
+    with pytest.raises(VrrInputError, match="--max-order 1"):
+        fit(m, strict=True)
+    assert fit(m, max_order=1, strict=True).max_order == 1  # tilt is measured on a line too
+
+
+def test_fit_centre_is_refused_on_near_collinear_samples():
+    # a circle through lenslets 0.05 mm off a line put the centre at -120 to -600 mm
+    for seed in range(4):
+        x, y = _near_line(seed=seed)
+        m = _slope_measurement(np.array([0, 0.1, 0.2, 0.0, 0.3]), x, y)
+        with pytest.raises(VrrInputError, match="cannot find the pupil centre: the 15 lenslets "
+                                                "lie near a line") as info:
+            fit(m, fit_centre=True)
+        assert "--fit-centre" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_fit_centre_is_bounded_to_the_samples(monkeypatch):
+    import vrr.wavefront.fit
+
+    x, y = _lenslets()
+    m = _slope_measurement(np.array([0, 0.1, 0.2, 0.0, 0.3]), x, y, spacing_mm=0.4)
+    monkeypatch.setattr(vrr.wavefront.fit, "support_centre", lambda *a: (-208195.0, 0.1))
+    with pytest.raises(VrrInputError, match=r"the one fitted, \(-208195.000, \+0.100\) mm, lies "
+                                            r"outside the region the lenslets cover \(x -2.800 to "
+                                            r"\+2.800"):
+        fit(m, fit_centre=True)
+    # a corner: inside
+    monkeypatch.setattr(vrr.wavefront.fit, "support_centre", lambda *a: (2.7, -2.7))
+    with pytest.warns(FitWarning, match="lie outside the 6 mm pupil about"):
+        assert fit(m, fit_centre=True, max_order=1).centre_offset_mm == (2.7, -2.7)
+
+
+def test_near_collinear_map_supports_only_piston():
+    # a map's y-tilt column on three rows of samples is tiny but orthogonal to the rest, so the
+    # condition number (unit-norm columns) passes order 1 and more
+    c = np.array([0.2, 0.1, -0.3, 0.05, 0.2, 0.1])
+    x = np.tile(np.linspace(-2.9, 2.9, 59), 3)
+    y = np.repeat([-0.1, 0.0, 0.1], 59)
+    m = Measurement("map", x, y, wavefront(c, x / R, y / R), PUPIL, 550.0)
+    A = design_matrix("map", x / R, y / R, 2)
+    assert supported_order(A, "map", 2)[0] >= 1
+    with pytest.warns(FitWarning, match="order 0 at most, not 2 .*177 samples lie near a line"):
+        res = fit(m, max_order=2)
+    assert res.max_order == 0
+
+
+def test_spread_of_well_sampled_pupils_is_far_above_the_floor():
+    x, y = _lenslets()
+    assert sample_spread(x / R, y / R) == pytest.approx(0.46, abs=0.01)  # 148 lenslets
+    x, y = _sparse_array()
+    assert sample_spread(x / R, y / R) > 3 * SPREAD_MIN
+    W, s = _grid_map(np.zeros(1), n=5)
+    m = map_to_measurement(W, sample_mm=s, pupil_mm=PUPIL)
+    assert sample_spread(m.x_mm / R, m.y_mm / R) > 3 * SPREAD_MIN
+
+
 # --- lenslet averaging ---------------------------------------------------------------------------
 
 
@@ -379,15 +487,22 @@ def test_result_becomes_a_record_and_an_eye(tmp_path):
     path = write_eye(tmp_path / "eye.csv", rec)
     back = read_coefficients(path)
     np.testing.assert_array_equal(back.coefficients_um, res.coefficients_um)
-    eye = res.to_eye()
+    eye = Eye.from_fit(res)
     assert eye.side == "OS" and eye.pupil_mm == PUPIL
     np.testing.assert_array_equal(eye.coefficients_um, res.coefficients_um)
+    od = Eye.from_fit(res, side="OD")  # the other recorded side: mirrored, as Eye.as_side does
+    assert od.side == "OD" and od.coefficients_um[8] == -res.coefficients_um[8]
+    unknown = fit(_slope_measurement(c, x, y), max_order=4)  # no eye in the file
+    assert Eye.from_fit(unknown).side is None and unknown.summary()["eye"] is None
+    labelled = Eye.from_fit(unknown, side="OS")
+    assert labelled.side == "OS"
+    np.testing.assert_array_equal(labelled.coefficients_um, unknown.coefficients_um)
     s = res.summary()
     assert set(s) >= {"coefficients_um", "pupil_mm", "residual_rms_um", "max_order",
                       "condition_number"}
     nowl = Measurement("map", [0.0, 0.5], [0.0, 0.0], [0.0, 0.0], PUPIL)
     with pytest.raises(VrrInputError, match="wavelength"):
-        fit(nowl, max_order=0).to_eye()
+        Eye.from_fit(fit(nowl, max_order=0))
 
 
 def test_listing_truncation_is_the_least_squares_fit():

@@ -1,11 +1,14 @@
 """Measurement readers: wavefront maps, slope and spot tables, Zemax listings, every bad file."""
 
+import os
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vrr.errors import VrrInputError
+from vrr.wavefront.coefficients import read_zemax_zernike
 from vrr.wavefront.measurements import (
     Measurement,
     detect_kind,
@@ -13,10 +16,10 @@ from vrr.wavefront.measurements import (
     read_map,
     read_measurement,
     read_slopes,
-    read_zemax_zernike,
 )
 
 EXPORTS = Path(__file__).resolve().parent.parent / "wavefronts" / "exports"
+BUNDLED = EXPORTS.parent
 
 SLOPES = """# pupil_diameter_mm: 6
 # wavelength_nm: 840
@@ -212,6 +215,61 @@ def test_bundled_exports_read():
             assert m.spacing_mm == 0.4 and m.n_points == 148
 
 
+# --- coefficient files are not measurements -----------------------------------------------------
+
+
+def _coefficient_files(tmp_path):
+    from vrr.wavefront.coefficients import read_coefficients, write_eye_json
+
+    vrr_json = write_eye_json(tmp_path / "eye.json",
+                              read_coefficients(BUNDLED / "case_myope_-3D.csv"))
+    return {
+        "vrr-eye CSV, index,value": (BUNDLED / "case_myope_-3D.csv", "format: vrr-eye"),
+        "vrr-eye CSV, one value per line": (
+            _file(tmp_path, "one.csv", "# pupil_mm: 6\n# ordering: noll\n0.1\n0.2\n0.3\n"),
+            "ordering: noll"),
+        "vrr JSON": (vrr_json, "'coefficients'"),
+        "bare list": (_file(tmp_path, "bare.txt", "# my eye\n0\n0.1\n-0.2\n0.3\n"),
+                      "one value per line"),
+        "index,value without a header": (_file(tmp_path, "iv.csv", "0,0\n1,0.1\n4,0.3\n"),
+                                         "index,value"),
+    }
+
+
+def test_coefficient_files_are_recognised_and_refused(tmp_path):
+    for name, (path, why) in _coefficient_files(tmp_path).items():
+        assert detect_kind(path) == "coefficients", name
+        message = _error(read_measurement, path)
+        assert "coefficient file" in message and why in message and "vrr eye" in message, name
+    # forced to a map: the vrr-eye header still gives it away; a list is no 2-D grid
+    message = _error(read_measurement, BUNDLED / "case_myope_-3D.csv", kind="map", sample_mm=1.0)
+    assert "coefficient file" in message and "line 1" in message
+    message = _error(read_map, _file(tmp_path, "bare.txt", "0\n0.1\n-0.2\n0.3\n"),
+                     sample_mm=1.0)
+    assert "2-D grid" in message and "4 × 1" in message and "vrr eye" in message
+
+
+def test_legitimate_maps_are_still_maps(tmp_path):
+    # the keys maps share with coefficient files (pupil_mm, units, eye, wavelength_nm) decide
+    # nothing; a map's rows have several values; the smallest grid is 3 × 3
+    W = _disc_map(5)
+    rows = "\n".join(",".join("nan" if np.isnan(v) else repr(float(v)) for v in r) for r in W)
+    path = _file(tmp_path, "map.csv", f"# pupil_mm: 2\n# units: um\n# eye: OS\n"
+                                      f"# wavelength_nm: 550\n# version: 3\n{rows}\n")
+    assert detect_kind(path) == "map"
+    m = read_measurement(path)
+    assert m.kind == "map" and m.n_points == np.isfinite(W).sum() and m.side == "OS"
+    tiny = _file(tmp_path, "tiny.csv", "nan,1,nan\n1,2,1\nnan,1,nan\n")
+    assert detect_kind(tiny) == "map" and read_map(tiny, sample_mm=1.0).n_points == 5
+    for path in sorted(EXPORTS.glob("*.csv")):
+        assert detect_kind(path) == ("map" if path.stem.endswith("_map") else "slopes")
+    message = _error(read_map, _file(tmp_path, "two.csv", "1,2\n3,4\n5,6\n"), sample_mm=1.0)
+    assert "2-D grid" in message and "3 × 2" in message
+    npy = tmp_path / "col.npy"
+    np.save(npy, np.ones((6, 1)))
+    assert "2-D grid" in _error(read_map, npy, sample_mm=1.0)
+
+
 # --- Zemax listing ------------------------------------------------------------------------------
 
 ZEMAX = """Listing of Zernike Standard Coefficient Data
@@ -298,6 +356,75 @@ def test_malformed_files_give_one_line_naming_file_and_problem(tmp_path, name, c
 def test_missing_file_and_folder(tmp_path, kind):
     assert "no such file" in _error(read_measurement, tmp_path / "nope.csv", kind=kind)
     assert "folder" in _error(read_measurement, tmp_path, kind=kind)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
+@pytest.mark.parametrize("kind", ["auto", "map", "slopes"])
+def test_fifo_is_refused_at_once(tmp_path, kind):
+    fifo = tmp_path / "scan.csv"
+    os.mkfifo(fifo)
+    box = {}
+
+    def target():
+        try:
+            read_measurement(fifo, kind=kind, sample_mm=1.0 if kind == "map" else None)
+        except Exception as exc:  # handed back to the test
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(10)
+    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        thread.join(10)
+        pytest.fail("reading a FIFO blocked; it must be refused")
+    message = str(box.get("error"))
+    assert isinstance(box.get("error"), VrrInputError), message
+    assert str(fifo) in message and "FIFO" in message and "\n" not in message
+
+
+def _map_text(W, fmt=repr):
+    return "\n".join(",".join("nan" if np.isnan(v) else fmt(float(v)) for v in r) for r in W)
+
+
+def test_absurd_wavefront_values_are_refused_naming_line_column_and_value(tmp_path):
+    # a value of 1e300 went on to the fit, which overflowed: nlopt failed with an empty message
+    W = _disc_map(7)
+    W[3, 4] = 1e300
+    message = _error(read_map, _file(tmp_path, "big.csv", "# sample_mm: 0.5\n" + _map_text(W)))
+    assert "line 5, column 5" in message and "1e+300 µm" in message and "10000 µm" in message
+    npy = tmp_path / "big.npy"
+    np.save(npy, W)
+    assert "row 3, column 4" in _error(read_map, npy, sample_mm=0.5)
+    # the bound applies after the unit conversion: 2e7 nm = 2e4 µm is refused, 9e6 nm is not
+    W[3, 4] = 2e7
+    message = _error(read_map, _file(tmp_path, "nm.csv", "# units: nm\n# sample_mm: 0.5\n"
+                                     + _map_text(W)))
+    assert "2e+07 nm = 20000 µm" in message
+    W[3, 4] = 9e6
+    ok = read_map(_file(tmp_path, "ok.csv", "# units: nm\n# sample_mm: 0.5\n" + _map_text(W)))
+    assert ok.values.max() == pytest.approx(9e3)
+    # built in code, the Measurement itself refuses, naming the sample
+    with pytest.raises(VrrInputError, match=r"sample 1 at \(1, 0\) mm .* 1e\+300 mrad"):
+        Measurement("slopes", [0, 1], [0, 0], [[0, 0], [1e300, 1]], 6.0)
+    with pytest.raises(VrrInputError, match="sample 0 has x_mm = 1e"):
+        Measurement("map", [1e300], [0], [0], 6.0)
+
+
+@pytest.mark.parametrize(("row", "needle"), [
+    ("0.3,1e300", "line 8: dwdy_mrad = 1e+300"),
+    ("-1e300,0.4", "line 8: dwdx_mrad = -1e+300"),
+])
+def test_absurd_slopes_are_refused_naming_line_column_and_value(tmp_path, row, needle):
+    message = _error(read_slopes, _file(tmp_path, "s.csv", SLOPES.replace("0.3,0.4", row)))
+    assert needle in message and "1000 mrad" in message
+    spots = _file(tmp_path, "spots.csv", "# pupil_diameter_mm: 6\n# wavelength_nm: 550\n"
+                                         "# lenslet_focal_mm: 5\nx_mm,y_mm,dx_um,dy_um\n"
+                                         "0.2,0.3,1.5,-2.5\n-0.2,0.3,0,6e3\n")
+    message = _error(read_slopes, spots)  # 6000 µm / 5 mm = 1200 mrad
+    assert "line 6: dy_um = 6000 is a slope of 1200 mrad" in message
+    far = _file(tmp_path, "far.csv", SLOPES.replace("0.5,0.0,0.3", "5e3,0.0,0.3"))
+    assert "x_mm = 5000 is a position" in _error(read_slopes, far)
 
 
 def test_bad_npy_files(tmp_path):

@@ -66,9 +66,9 @@ def add_fit_command(sub, *, number, count):
 
 def _cmd_fit(args):
     from vrr.files import check_output
-    from vrr.wavefront.coefficients import write_eye
+    from vrr.wavefront.coefficients import read_zemax_zernike, write_eye
     from vrr.wavefront.fit import fit, fit_listing
-    from vrr.wavefront.measurements import detect_kind, read_measurement, read_zemax_zernike
+    from vrr.wavefront.measurements import detect_kind, read_measurement
 
     if args.force and not args.out:
         raise VrrInputError("--force applies to --out; give --out EYEFILE or leave --force out")
@@ -80,6 +80,8 @@ def _cmd_fit(args):
     kind = args.kind
     if kind == "auto":
         kind = detect_kind(args.file)
+        if kind == "coefficients":  # not a measurement: read_measurement says why, on one line
+            read_measurement(args.file)
     if kind == "zemax":
         if (args.sample_mm is not None or args.robust or args.fit_centre or args.strict
                 or args.lenslet_average):

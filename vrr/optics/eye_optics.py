@@ -107,8 +107,8 @@ def explain_eye(explain, eye: Eye, state: EyeState) -> None:
     """Give ``explain`` the eye, its focus and the notes (the first lines of ``--explain``)."""
     if explain is None:
         return
-    explain(f"eye: {eye.name or 'aberration-free'} ({eye.side}), pupil {state.pupil_mm:g} mm, "
-            f"data at {eye.wavelength_nm:g} nm")
+    explain(f"eye: {eye.name or 'aberration-free'} ({eye.side_label}), pupil "
+            f"{state.pupil_mm:g} mm, data at {eye.wavelength_nm:g} nm")
     if state.best_focus_d is not None:
         explain(f"focus: fixating {state.focus_m:g} m, best focus {state.best_focus_d:+.3f} D, "
                 f"amplitude {state.amplitude_d:g} D → accommodation A = "
@@ -213,7 +213,7 @@ class EyeOptics(Optics):
             explain_eye(explain, self.eye, self.light(channels)[0])
 
     def describe(self) -> str:
-        return (f"optics: eye {self.eye.name or 'aberration-free'} ({self.eye.side}), pupil "
+        return (f"optics: eye {self.eye.name or 'aberration-free'} ({self.eye.side_label}), pupil "
                 f"{self.state.pupil_mm:g} mm, accommodation A = {self.state.accommodation_d:.3f} D")
 
     def _bank(self, pitch: float, channels: int):

@@ -1,4 +1,6 @@
-"""Readers and writers for Zernike coefficient files: bare lists, multi-eye tables, vrr CSV/JSON.
+"""Zernike coefficient files, read and written (long: a reader per format, one record).
+
+Bare lists, multi-eye tables, vrr CSV/JSON and Zemax listings.
 
 Every reader returns a :class:`CoefficientRecord`: OSA/ANSI coefficients (``j`` from 0) in µm,
 whatever the file's ordering (ANSI or Noll) and units (µm, nm or waves). Formats are described,
@@ -10,7 +12,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -35,12 +39,21 @@ WAVELENGTH_RANGE_NM = (300.0, 1100.0)
 _RECORD_KEYS = ("pupil_mm", "wavelength_nm", "eye", "device", "date", "age_years")
 _FORMAT_KEYS = ("format", "version", "ordering", "units")
 _KNOWN_KEYS = _RECORD_KEYS + _FORMAT_KEYS
-_HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
+HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
 _PUPIL_RE = re.compile(r"\bpupil(?:\s+diameter)?\s*(?:[:=]|of)?\s*([0-9]+(?:\.[0-9]*)?)\s*mm\b"
                        r"|\b([0-9]+(?:\.[0-9]*)?)\s*mm\s+pupil\b", re.IGNORECASE)
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MAX_INDEX = 10_000  # radial order ~140: far beyond any aberrometer, small enough to allocate
+#: Most coefficients one eye may have, whatever the form (bare list, table, vrr CSV, JSON): the
+#: indices stop at ``_MAX_INDEX`` − 1, so a list holds at most ``_MAX_INDEX`` ANSI terms.
+MAX_COEFFICIENTS = _MAX_INDEX
 _SIDE_RE = re.compile(r"\b(OD|OS)\b")
+_ZEMAX_RE = re.compile(r"zernike\s+standard\s+coefficient", re.IGNORECASE)
+_ZEMAX_TERM_RE = re.compile(r"^\s*Z\s*(\d+)\s+([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\b")
+_ZEMAX_WAVE_RE = re.compile(r"^\s*wavelength\s*:\s*([-+]?\d+\.?\d*(?:[eE][-+]?\d+)?)\s*"
+                            r"(µm|μm|um|microns?|nm)?", re.IGNORECASE)
+
+#: Header keys with a meaning; every other ``# key: value`` goes into ``Measurement.meta``.
 
 
 @dataclass(frozen=True, eq=False)  # __eq__ below compares the arrays
@@ -92,7 +105,7 @@ class CoefficientRecord:
             if value is not None:
                 object.__setattr__(self, name, float(value))
         for name in ("pupil_mm", "wavelength_nm", "age_years"):
-            problem = _check_value(name, getattr(self, name))
+            problem = check_field_value(name, getattr(self, name))
             if problem:
                 raise VrrInputError(problem)
         if self.side not in (None, *SIDES):
@@ -110,7 +123,7 @@ class CoefficientRecord:
     __hash__ = None
 
 
-def _check_value(name, value):
+def check_field_value(name, value):
     """The problem with a physical value ("pupil_mm must be > 0 mm; got -1"), or None."""
     if value is None:
         return None
@@ -132,7 +145,7 @@ def _check_value(name, value):
 # Index conversion
 
 
-def _noll_vector_to_ansi(values_by_noll):
+def noll_vector_to_ansi(values_by_noll):
     """Reorder {noll_j: value} (Noll from 1) into an ANSI vector (j from 0), absent terms 0.
 
     The Noll and OSA/ANSI polynomials are the same unit-RMS functions, only reindexed.
@@ -211,15 +224,59 @@ def read_coefficients(path, *, eye_index: int | None = None, layout: str = "auto
     return CoefficientRecord(source=str(path), **fields_)
 
 
-def _read_text(path):
+def _file_kind(mode):
+    """What a non-regular file is, in words ("a named pipe (FIFO)")."""
+    for test, name in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "a special file"
+
+
+def read_regular_file(path, what):
+    """The bytes of ``path``, which must be a regular file.
+
+    A named pipe would block until something writes to it and a device (``/dev/zero``) may never
+    end, so anything but a regular file is refused without reading it: the file is opened
+    non-blocking and checked with ``fstat`` (no race with a file swapped in between). ``what``
+    names the file expected ("a coefficient file") in the one-line errors.
+    """
+    path = Path(path)
     try:
-        data = path.read_bytes()
+        # O_BINARY: Windows' os.open is text mode otherwise (CRLF folded, Ctrl-Z read as EOF)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
         raise VrrInputError(f"{path}: no such file; check the path") from None
     except IsADirectoryError:
-        raise VrrInputError(f"{path}: is a folder; give a coefficient file") from None
+        raise VrrInputError(f"{path}: is a folder; give {what}") from None
     except OSError as exc:
         raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise VrrInputError(f"{path}: is a folder; give {what}")
+        if not stat.S_ISREG(mode):
+            raise VrrInputError(f"{path}: {_file_kind(mode)}, not a regular file; give {what} "
+                                "saved on disk (vrr does not read pipes or devices)")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        chunks = []
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except IsADirectoryError:
+        raise VrrInputError(f"{path}: is a folder; give {what}") from None
+    except OSError as exc:
+        raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    finally:
+        os.close(fd)
+
+
+def _read_text(path):
+    data = read_regular_file(path, "a coefficient file")
     nul = data.find(b"\0")
     if nul >= 0:
         raise VrrInputError(f"{path}: binary file (NUL byte at offset {nul}); expected a text file "
@@ -249,7 +306,7 @@ def _as_number(path, lineno, key, text):
     except ValueError:
         raise VrrInputError(f"{_where(path, lineno)}: {key} must be a number; got {text!r}"
                             ) from None
-    problem = _check_value(key, value)
+    problem = check_field_value(key, value)
     if problem:
         raise VrrInputError(f"{_where(path, lineno)}: {problem}")
     return value
@@ -321,7 +378,7 @@ def _parse_header(path, lines):
     """
     pairs = []
     for lineno, line in enumerate(lines, 1):
-        match = _HEADER_RE.match(line.strip())
+        match = HEADER_RE.match(line.strip())
         if match:
             pairs.append((match.group(1).lower(), match.group(2).strip(), lineno))
     if not any(key in _KNOWN_KEYS for key, _, _ in pairs):
@@ -353,6 +410,9 @@ def _parse_vrr_csv(path, lines, header):
                                 "'index,value' on every line")
         if len(row) == 1:
             index = first + len(values)
+            if index >= _MAX_INDEX:
+                _check_count(path, sum(1 for _ in _data_rows(path, lines)), first,
+                             "one value per line")
         else:
             index = _as_index(path, lineno, row[0], first, ordering)
             if index in values:
@@ -363,13 +423,22 @@ def _parse_vrr_csv(path, lines, header):
         raise VrrInputError(f"{path}: no coefficients after the header; add one value per line "
                             "(see wavefronts/README.md)")
     if ordering == "noll":
-        coeffs = _noll_vector_to_ansi(values)
+        coeffs = noll_vector_to_ansi(values)
     else:
         coeffs = np.zeros(max(values) + 1)
         coeffs[list(values)] = list(values.values())
     record["coefficients_um"] = _to_um(path, coeffs, units, record["wavelength_nm"],
                                        lines_of.get("units"))
     return record
+
+
+def _check_count(path, count, first, form):
+    """Refuse more coefficients than the indexed form allows (indices stop at _MAX_INDEX − 1)."""
+    most = _MAX_INDEX - first
+    if count > most:
+        raise VrrInputError(f"{path}: {count} coefficients ({form}), more than the cap of {most} "
+                            f"(indices {first}..{_MAX_INDEX - 1}, radial order ~140, far beyond "
+                            "any aberrometer); keep the leading terms")
 
 
 def _as_index(path, lineno, value, first, ordering):
@@ -455,6 +524,8 @@ def _read_table(path, lines, *, eye_index, layout):
     eyes = table if layout == "rows" else table.T
     n_eyes = eyes.shape[0]
     per = "row" if layout == "rows" else "column"
+    _check_count(path, eyes.shape[1], 0, "one value per line" if n_cols == 1 else
+                 f"per eye, one eye per {per}")
     if eye_index is None:
         if n_eyes > 1:
             raise VrrInputError(f"{path}: holds {n_eyes} eyes (one per {per}); choose one with "
@@ -516,9 +587,10 @@ def _parse_json(path, text):
         if not math.isfinite(value):
             raise VrrInputError(f"{path}: JSON coefficients[{i}] is {value}, not finite; every "
                                 "coefficient must be a finite number")
+    _check_count(path, len(coeffs), 0 if ordering == "ansi" else 1, "JSON 'coefficients'")
     values = np.array(coeffs, dtype=np.float64)
     if ordering == "noll":
-        values = _noll_vector_to_ansi(dict(enumerate(values.tolist(), 1)))
+        values = noll_vector_to_ansi(dict(enumerate(values.tolist(), 1)))
     record["coefficients_um"] = _to_um(path, values, units, record["wavelength_nm"], None)
     return record
 
@@ -541,6 +613,73 @@ def _header_items(record):
                                 "digits and '_'")
         items.append((key, record.meta[key]))
     return [(k, v) for k, v in items if v is not None]
+
+
+def looks_like_zemax(text: str) -> bool:
+    """Whether ``text`` opens as Zemax's "Zernike Standard Coefficient" listing."""
+    return bool(_ZEMAX_RE.search(text[:5000]))
+
+
+def read_zemax_zernike(path, *, pupil_mm=None, wavelength_nm=None) -> CoefficientRecord:
+    """Read Zemax's "Listing of Zernike Standard Coefficient Data" (Noll order, waves).
+
+    Lines ``Z   4   0.1234 : …`` give Noll index and coefficient in waves; the ``Wavelength :
+    0.5500 µm`` line gives the wavelength. Zemax's Standard Zernikes are Noll's unit-RMS
+    polynomials, so the conversion is a reindexing to OSA j and waves × λ to µm; signs and axes
+    are taken as listed (Zemax's own conventions). The listing does not state the pupil diameter
+    in mm: give ``pupil_mm``.
+
+    Parameters
+    ----------
+    pupil_mm : float, optional
+        Diameter the coefficients are normalised to, mm.
+    wavelength_nm : float, optional
+        Overrides the listed wavelength, nm.
+
+    Returns
+    -------
+    CoefficientRecord
+        OSA coefficients in µm (terms the listing lacks are 0).
+    """
+    path = Path(path)
+    text = _read_text(path)
+    if not looks_like_zemax(text):
+        raise VrrInputError(f"{path}: not a Zemax 'Zernike Standard Coefficient' listing")
+    values, wl, wl_line = {}, None, None
+    for lineno, line in enumerate(text.splitlines(), 1):
+        m = _ZEMAX_WAVE_RE.match(line)
+        if m and wl is None:
+            value = float(m.group(1))
+            unit = (m.group(2) or "µm").lower()
+            wl, wl_line = (value if unit == "nm" else value * 1000.0), lineno
+            continue
+        m = _ZEMAX_TERM_RE.match(line)
+        if m:
+            j = int(m.group(1))
+            if j < 1:
+                raise VrrInputError(f"{path}, line {lineno}: Noll index {j}; Noll indices start "
+                                    "at 1")
+            if j in values:
+                raise VrrInputError(f"{path}, line {lineno}: Z {j} is given twice; keep one")
+            value = float(m.group(2))
+            if not math.isfinite(value):
+                raise VrrInputError(f"{path}, line {lineno}: Z {j} is not finite")
+            values[j] = value
+    if not values:
+        raise VrrInputError(f"{path}: no 'Z <index> <value>' lines; expected Zemax Zernike "
+                            "Standard coefficients")
+    if wavelength_nm is not None:
+        wl = float(wavelength_nm)
+    if wl is None:
+        raise VrrInputError(f"{path}: the listing gives no 'Wavelength :' line; pass "
+                            "--wavelength-nm (coefficients are in waves)")
+    problem = check_field_value("wavelength_nm", wl)
+    if problem:
+        raise VrrInputError(f"{path}, line {wl_line}: {problem}" if wl_line else problem)
+    coeffs = noll_vector_to_ansi(values) * (wl / 1000.0)
+    return CoefficientRecord(coefficients_um=coeffs, pupil_mm=pupil_mm, wavelength_nm=wl,
+                             side=None, source=str(path),
+                             meta={"provenance": f"Zemax Zernike Standard listing {path.name}"})
 
 
 def write_eye_csv(path, record: CoefficientRecord, *, force: bool = False, inputs=()) -> Path:

@@ -1,4 +1,4 @@
-"""Fitting OSA Zernike coefficients to wavefront maps and Shack–Hartmann slopes, with nlopt.
+"""The nlopt fit of OSA Zernikes to maps and slopes (long: order support, robust loss, centre).
 
 The model: a map sample is ``W(x, y) = Σ c_j Z_j(u, v)`` and a slope sample is
 ``(∂W/∂x, ∂W/∂y) = Σ c_j (∂Z_j/∂u, ∂Z_j/∂v) / r`` with ``u = (x − dx)/r``, ``v = (y − dy)/r``,
@@ -32,6 +32,9 @@ over centre d and radius ρ, by nlopt L-BFGS with analytic gradients. Either way
 found to the quantisation of the sampling: about a fifteenth of the lenslet pitch on average and
 at worst a sixth (0.026 and 0.063 mm at 0.4 mm pitch over 200 random offsets); for a map it is
 the map's own centre. The coefficients are then exactly those of the data about the centre found.
+Where the samples cannot locate the pupil the fit refuses: samples near a line (a circle
+through them can sit anywhere along its normal: 10⁵ mm away was found) or a centre outside
+the samples' bounding box, widened by half a spacing.
 
 **Which points.** Samples farther than r + half a spacing from the centre lie outside the pupil
 and are left out, with a warning.
@@ -47,8 +50,13 @@ pupil, 0.4 mm lenslets: 1.5; a map 60 samples across: 1.04); sampling too sparse
 shows up as exact rank deficiency (10¹⁵–10¹⁶: a minimum-norm or ridge solution would then be
 wrong in the low orders) or, just before it, as a near-singular design of some tens to a few
 hundred; past 1e3 the worst-resolved combination of modes amplifies the data noise a
-thousandfold, which no aberrometer's data survive. A lowered fit never returns low-order
-coefficients from an unsupported model.
+thousandfold, which no aberrometer's data survive. (3) Beyond the lowest order, the samples
+must spread across the pupil in both directions: their RMS spread along their narrowest
+principal axis (:func:`sample_spread`) is at least ``SPREAD_MIN`` = 0.1 of the pupil radius (a
+filled pupil: 0.5). Samples near a line support the lowest order only (piston for a map, tilt
+for slopes): column normalisation hides what they miss (lenslets 0.05 mm off a line passed (2)
+at order 3 with a condition number of ~950 and came out with 20 µm coefficients for a 0.3 µm
+eye). A lowered fit never returns low-order coefficients from an unsupported model.
 
 References
 ----------
@@ -68,14 +76,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vrr.errors import VrrInputError
-from vrr.wavefront.measurements import Measurement
+from vrr.wavefront.measurements import Measurement, nearest_spacing_mm
 from vrr.wavefront.zernike import ansi_j_to_nm, n_modes, order_of, zernike_basis
 
-__all__ = ["COND_MAX", "MAX_ORDER", "FitWarning", "FitResult", "design_matrix", "fit",
-           "supported_order", "fit_listing"]
+__all__ = ["COND_MAX", "MAX_ORDER", "SPREAD_MIN", "FitWarning", "FitResult", "design_matrix",
+           "fit", "supported_order", "sample_spread", "fit_listing", "minimise"]
 
 #: Largest condition number (column-normalised design matrix) an order may have to be fitted.
 COND_MAX = 1e3
+
+#: Smallest spread of the samples across their narrowest direction (RMS distance from their mean
+#: along the minor principal axis), as a fraction of the pupil radius, for any order beyond the
+#: lowest: a filled pupil has 0.5, a half pupil 0.26, three rows of 0.4 mm lenslets over a 6 mm
+#: pupil 0.11; samples within about ±0.17 r of a line have less.
+SPREAD_MIN = 0.1
 
 #: Largest radial order ``fit`` accepts (231 modes; far beyond any aberrometer).
 MAX_ORDER = 20
@@ -190,17 +204,6 @@ class FitResult:
             wavelength_nm=self.wavelength_nm if wavelength_nm is None else wavelength_nm,
             side=self.side if side is None else side, source="", meta=meta)
 
-    def to_eye(self, *, wavelength_nm=None, side=None):
-        """The fit as an :class:`~vrr.optics.eye.Eye` (needs a wavelength, nm)."""
-        from vrr.optics.eye import Eye
-
-        wl = self.wavelength_nm if wavelength_nm is None else wavelength_nm
-        if wl is None:
-            raise VrrInputError(f"{self.source or 'fit'}: the measurement does not say its "
-                                "wavelength; pass wavelength_nm (--wavelength-nm)")
-        return Eye(self.coefficients_um, self.pupil_mm, wl, side or self.side or "OD",
-                   name=self.source, meta=dict(self.meta))
-
 
 # ---------------------------------------------------------------------------------------------
 # Design matrix and order support
@@ -266,7 +269,22 @@ def _condition(R, k):
     return math.inf if s[-1] <= s[0] * 1e-300 or s[-1] == 0 else float(s[0] / s[-1])
 
 
-def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
+def sample_spread(u, v) -> float:
+    """RMS spread of points along their narrowest direction: the square root of the smaller
+    eigenvalue of their covariance (in the units of ``u``, ``v``; a filled unit disc: 0.5).
+
+    Near 0 for points on or near a line, whatever its direction: then no mode that varies across
+    the line can be told from one that does not.
+    """
+    pts = np.column_stack([np.asarray(u, dtype=float).ravel(), np.asarray(v, dtype=float).ravel()])
+    if pts.shape[0] < 2:
+        return 0.0
+    cov = np.cov(pts, rowvar=False, bias=True)
+    return float(math.sqrt(max(np.linalg.eigvalsh(cov)[0], 0.0)))
+
+
+def supported_order(A, kind, max_order, *, cond_max=COND_MAX, points=None,
+                    spread_min=SPREAD_MIN):
     """Highest order ≤ ``max_order`` the design matrix supports, its condition number and why
     higher orders are not supported.
 
@@ -274,6 +292,14 @@ def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
     ----------
     A : ndarray
         :func:`design_matrix` through ``max_order``.
+    points : (u, v), optional
+        The sample points, normalised to the pupil radius. When their spread across their
+        narrowest direction (:func:`sample_spread`) is under ``spread_min``, they lie near a
+        line and support the lowest order only (piston for a map, tilt for slopes): the column
+        normalisation of the condition number hides this (a map's y-tilt column on a jittered
+        x-line is tiny but orthogonal to the rest; for slopes defocus and astigmatism differ only
+        in ∂W/∂y ∝ y), and fits of such data at condition numbers of 45–950 came out 10–75×
+        the true coefficients.
 
     Returns
     -------
@@ -286,7 +312,17 @@ def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
     safe = np.where(norms > 0, norms, 1.0)
     R = np.linalg.qr(A / safe, mode="r")
     reason = None
-    for order in range(max_order, first - 1, -1):
+    top = max_order
+    if points is not None and max_order > first:
+        spread = sample_spread(*points)
+        if spread < spread_min:
+            top = first
+            what = "samples" if kind == "map" else "lenslets"
+            reason = (f"the {np.size(points[0])} {what} lie near a line: their spread across it "
+                      f"is {100 * spread:.2g} % of the pupil radius, under "
+                      f"{100 * spread_min:.0f} %, so modes that differ across it cannot be told "
+                      "apart")
+    for order in range(top, first - 1, -1):
         k = n_modes(order) - first
         if A.shape[0] <= k:
             reason = (f"{A.shape[0]} values for {k} unknowns at order {order}; a fit needs more "
@@ -304,7 +340,7 @@ def supported_order(A, kind, max_order, *, cond_max=COND_MAX):
 # nlopt solvers
 
 
-def _minimise(f_grad, x0, *, ftol_rel=1e-15, xtol_rel=1e-13, maxeval=None):
+def minimise(f_grad, x0, *, ftol_rel=1e-15, xtol_rel=1e-13, maxeval=None):
     """Minimise with nlopt LD_LBFGS; the best point evaluated (robust to RoundoffLimited)."""
     import nlopt
 
@@ -326,9 +362,25 @@ def _minimise(f_grad, x0, *, ftol_rel=1e-15, xtol_rel=1e-13, maxeval=None):
     opt.set_maxeval(maxeval or 200 + 50 * n)
     try:
         opt.optimize(np.array(x0, dtype=float))
-    except (nlopt.RoundoffLimited, RuntimeError):
-        pass  # rounding-limited or a failed line search: the best point evaluated is kept
+    except nlopt.RoundoffLimited:
+        pass  # rounding-limited: the best point evaluated is kept
+    except Exception as exc:
+        # nlopt's own failures (nlopt.runtime_error & co. are not Python's RuntimeError, and
+        # their message is often empty); anything else came from the objective: let it through
+        if not (isinstance(exc, RuntimeError) or type(exc).__module__.startswith("nlopt")):
+            raise
+        if not math.isfinite(best["f"]):
+            raise RuntimeError(f"nlopt L-BFGS failed ({_nlopt_message(exc)}) without a finite "
+                               f"objective value in {n} unknowns (the objective at the start was "
+                               "not finite)") from exc
+        # a failed line search: the best point evaluated is kept (callers check optimality)
     return best["x"]
+
+
+def _nlopt_message(exc):
+    """``type: message`` of an nlopt exception, never empty (nlopt often gives no message)."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text}" if text else f"{type(exc).__name__}, no message"
 
 
 def _least_squares(Q, b):
@@ -345,7 +397,7 @@ def _least_squares(Q, b):
     z = np.zeros(Q.shape[1])
     tol = 1e-10 * (float(np.linalg.norm(b)) + 1e-300)
     for _ in range(5):
-        z = _minimise(f_grad, z)
+        z = minimise(f_grad, z)
         if np.linalg.norm(f_grad(z)[1]) <= tol:
             return z
     raise RuntimeError("nlopt L-BFGS did not reach the least-squares optimum")
@@ -362,7 +414,7 @@ def _huber(Q, b, z0, k):
         loss = np.where(small, 0.5 * r * r, k * a - 0.5 * k * k)
         return float(loss.sum()) * inv, (Q.T @ np.clip(r, -k, k)) * inv
 
-    return _minimise(f_grad, z0, ftol_rel=1e-12, xtol_rel=1e-10)
+    return minimise(f_grad, z0, ftol_rel=1e-12, xtol_rel=1e-10)
 
 
 def _tukey(Q, b, z0, c):
@@ -377,7 +429,7 @@ def _tukey(Q, b, z0, c):
         psi = np.where(np.abs(r) < c, r * w * w, 0.0)
         return float(loss.sum()) * inv, (Q.T @ psi) * inv
 
-    return _minimise(f_grad, z0, ftol_rel=1e-12, xtol_rel=1e-10)
+    return minimise(f_grad, z0, ftol_rel=1e-12, xtol_rel=1e-10)
 
 
 def _rescaled(loss, Q, b, z, scale, factor, floor):
@@ -443,9 +495,7 @@ def support_centre(x, y, spacing):
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if spacing is None:
-        from vrr.wavefront.measurements import _nn_spacing
-
-        spacing = _nn_spacing(x, y)
+        spacing = nearest_spacing_mm(x, y)
     if spacing is None or x.size < 3:
         return None
     lattice = _lattice_indices(x, y, spacing)
@@ -488,9 +538,7 @@ def edge_circle(x, y, spacing):
     if x.size < 5:
         return None
     if spacing is None:
-        from vrr.wavefront.measurements import _nn_spacing
-
-        spacing = _nn_spacing(x, y)
+        spacing = nearest_spacing_mm(x, y)
         if spacing is None:
             return None
     edge = _edge_points(x, y, spacing)
@@ -508,12 +556,42 @@ def edge_circle(x, y, spacing):
         g = np.array([-2.0 * np.sum(e * dx / d), -2.0 * np.sum(e * dy / d), -2.0 * np.sum(e)])
         return float(e @ e), g
 
-    p = _minimise(f_grad, start, ftol_rel=1e-14, xtol_rel=1e-12)
+    p = minimise(f_grad, start, ftol_rel=1e-14, xtol_rel=1e-12)
     return float(p[0]), float(p[1]), float(abs(p[2]))
 
 
 # ---------------------------------------------------------------------------------------------
 # The fit
+
+
+def _fitted_centre(m, r, where, what):
+    """The pupil centre (mm) from where the samples are (:func:`support_centre`), bounded to them.
+
+    Refused when it cannot be determined: samples near a line (spread across it under
+    ``SPREAD_MIN`` of the pupil radius: a circle through them can be anywhere along the normal,
+    and was found 10⁵ mm away) or a centre outside the samples' bounding box widened by half a
+    spacing (the samples then do not surround the pupil they are said to cover).
+    """
+    spread = sample_spread(m.x_mm / r, m.y_mm / r)
+    if m.n_points >= 3 and spread < SPREAD_MIN:
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the {m.n_points} {what} lie "
+                            f"near a line (spread across it {100 * spread:.2g} % of the pupil "
+                            f"radius, under {100 * SPREAD_MIN:.0f} %), which does not say where "
+                            "the pupil is; leave out --fit-centre")
+    centre = support_centre(m.x_mm, m.y_mm, m.spacing_mm)
+    if centre is None:
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the samples cover no "
+                            "area (too few, or all on a line); leave out --fit-centre")
+    margin = 0.5 * (m.spacing_mm or 0.0)
+    lo = (m.x_mm.min() - margin, m.y_mm.min() - margin)
+    hi = (m.x_mm.max() + margin, m.y_mm.max() + margin)
+    if not all(a - 1e-9 <= c <= b + 1e-9 for a, c, b in zip(lo, centre, hi, strict=True)):
+        raise VrrInputError(f"{where}: cannot find the pupil centre: the one fitted, "
+                            f"({centre[0]:+.3f}, {centre[1]:+.3f}) mm, lies outside the region "
+                            f"the {what} cover (x {lo[0]:+.3f} to {hi[0]:+.3f}, y {lo[1]:+.3f} to "
+                            f"{hi[1]:+.3f} mm), so they do not locate the pupil; leave out "
+                            "--fit-centre")
+    return centre
 
 
 def _warn(found, message):
@@ -537,6 +615,8 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     fit_centre : bool
         Find the pupil centre offset (dx, dy), mm, from the region the samples cover, jointly
         with the coefficients (see the module docstring: the misfit alone cannot locate it).
+        Refused when the samples cannot locate it: near a line (``SPREAD_MIN``), or a centre
+        outside their bounding box (widened by half a spacing).
     strict : bool
         Refuse (``VrrInputError``) instead of lowering the order when the data do not support it.
     cond_max : float
@@ -578,16 +658,13 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     found = []
     r = m.pupil_mm / 2.0
     centre = (0.0, 0.0)
+    what = "lenslets" if m.kind == "slopes" else "samples"
     if fit_centre:
-        centre = support_centre(m.x_mm, m.y_mm, m.spacing_mm)
-        if centre is None:
-            raise VrrInputError(f"{where}: cannot find the pupil centre: the samples cover no "
-                                "area (too few, or all on a line); leave out --fit-centre")
+        centre = _fitted_centre(m, r, where, what)
     u = (m.x_mm - centre[0]) / r
     v = (m.y_mm - centre[1]) / r
     tol = 0.5 * (m.spacing_mm or 0.0) / r
     inside = np.hypot(u, v) <= 1.0 + tol + 1e-9
-    what = "lenslets" if m.kind == "slopes" else "samples"
     if not inside.any():
         raise VrrInputError(f"{where}: no {what} lie inside the {m.pupil_mm:g} mm pupil about "
                             f"({centre[0]:+.3f}, {centre[1]:+.3f}) mm; check --pupil-mm")
@@ -604,7 +681,8 @@ def fit(measurement: Measurement, *, max_order: int = 6, robust: bool = False,
     A_full = design_matrix(m.kind, u[inside], v[inside], max_order, radius_mm=r,
                            lenslet_mm=lenslet_mm)
     b = _data_vector(m, inside)
-    order, cond, reason = supported_order(A_full, m.kind, max_order, cond_max=cond_max)
+    order, cond, reason = supported_order(A_full, m.kind, max_order, cond_max=cond_max,
+                                          points=(u[inside], v[inside]))
     lowest = "piston" if first == 0 else "tilt"
     if order < 0:
         raise VrrInputError(f"{where}: too few data to fit even order {first} ({lowest}): "

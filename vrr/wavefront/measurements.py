@@ -1,7 +1,9 @@
-"""Aberrometer measurements: gridded wavefront maps, Shack–Hartmann slopes and spot displacements.
+"""Aberrometer measurements (long: three formats share header and unit rules).
+
+Gridded wavefront maps, Shack–Hartmann slopes and spot displacements.
 
 Every reader returns a :class:`Measurement`: sample points in the pupil plane (mm, x to the
-examiner's right, y up, as in ``ARCHITECTURE.md``) and either wavefront heights (µm, ``kind='map'``)
+examiner's right, y up, as in docs/conventions.md) and either wavefront heights (µm, ``kind='map'``)
 or wavefront slopes ∂W/∂x, ∂W/∂y (µm per mm = mrad, ``kind='slopes'``) at those points. Spot
 displacements are read as slopes: slope = displacement / lenslet focal length, same sign
 (µm / mm = mrad). Formats, with examples, are in ``wavefronts/README.md``.
@@ -12,12 +14,18 @@ in; its centre is that region's centroid and its radius √(count / π) samples,
 pupil diameter unless the sample spacing is given.
 
 A malformed file raises :class:`~vrr.errors.VrrInputError` with one line naming the file, the line
-and the problem. The Zemax "Zernike Standard Coefficient" listing (Noll order, waves) is read into
-a :class:`~vrr.wavefront.coefficients.CoefficientRecord` by :func:`read_zemax_zernike`.
+and the problem. Values no eye produces are refused as unit slips (and because the fit's squares
+would overflow): a height beyond ``MAX_WAVEFRONT_UM`` = 1e4 µm (10 mm), a slope beyond
+``MAX_SLOPE_MRAD`` = 1e3 mrad (1 rad), a position beyond ``MAX_POSITION_MM`` = 1e3 mm; the
+readers name the line (or row) and column, a :class:`Measurement` built in code the sample.
+
+A Zemax "Zernike Standard Coefficient" listing is coefficients, not a measurement: it is read by
+:func:`vrr.wavefront.coefficients.read_zemax_zernike`.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -26,7 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from vrr.errors import VrrInputError
-from vrr.wavefront.coefficients import SIDES, CoefficientRecord, _check_value, _noll_vector_to_ansi
+from vrr.wavefront.coefficients import (
+    HEADER_RE,
+    SIDES,
+    check_field_value,
+    looks_like_zemax,
+    read_regular_file,
+)
 
 __all__ = [
     "KINDS",
@@ -36,21 +50,29 @@ __all__ = [
     "read_map",
     "read_slopes",
     "map_to_measurement",
-    "read_zemax_zernike",
 ]
 
 #: What ``kind`` may be: 'auto' decides from the content.
 KINDS = ("auto", "map", "slopes")
 
-_NPY_MAGIC = b"\x93NUMPY"
-_HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
-_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_ZEMAX_RE = re.compile(r"zernike\s+standard\s+coefficient", re.IGNORECASE)
-_ZEMAX_TERM_RE = re.compile(r"^\s*Z\s*(\d+)\s+([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\b")
-_ZEMAX_WAVE_RE = re.compile(r"^\s*wavelength\s*:\s*([-+]?\d+\.?\d*(?:[eE][-+]?\d+)?)\s*"
-                            r"(µm|μm|um|microns?|nm)?", re.IGNORECASE)
+#: Fewest rows and columns of a gridded map: fewer is a list or a table, not a wavefront grid.
+MIN_MAP_SIDE = 3
 
-#: Header keys with a meaning; every other ``# key: value`` goes into ``Measurement.meta``.
+#: Largest wavefront height a map may hold, µm (10 mm). A −20 D eye over an 8 mm pupil has about
+#: 160 µm of wavefront and corneal elevation over 8 mm is some 500 µm: anything past 1e4 µm is a
+#: unit slip (nm or waves taken as µm, a sensor's fill value), and past ~1e150 the fit's squares
+#: overflow.
+MAX_WAVEFRONT_UM = 1e4
+
+#: Largest wavefront slope, mrad (1 rad: a 57° ray deviation). A −20 D eye deviates the rays at
+#: the edge of an 8 mm pupil by 80 mrad; spot displacements are divided by the focal length first.
+MAX_SLOPE_MRAD = 1e3
+
+#: Largest sample position, mm (1 m): pupils are a few mm, sensors a few cm.
+MAX_POSITION_MM = 1e3
+
+_NPY_MAGIC = b"\x93NUMPY"
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _PUPIL_KEYS = ("pupil_diameter_mm", "pupil_mm")
 _MAP_KEYS = (*_PUPIL_KEYS, "sample_mm", "wavelength_nm", "eye", "units")
 _SLOPE_KEYS = (*_PUPIL_KEYS, "wavelength_nm", "eye", "lenslet_pitch_mm", "lenslet_focal_mm")
@@ -126,6 +148,7 @@ class Measurement:
             if not np.all(np.isfinite(arr)):
                 raise VrrInputError(f"`{name}` must be finite (drop the invalid samples)")
             arr.setflags(write=False)
+        _check_magnitudes(self.kind, x, y, v, self.source or "measurement")
         object.__setattr__(self, "x_mm", x)
         object.__setattr__(self, "y_mm", y)
         object.__setattr__(self, "values", v)
@@ -133,7 +156,7 @@ class Measurement:
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, float(value))
-                problem = _check_value(name, float(value))
+                problem = check_field_value(name, float(value))
                 if problem:
                     raise VrrInputError(problem)
         if self.pupil_mm is None:
@@ -158,19 +181,33 @@ class Measurement:
         return int(self.values.size)
 
 
+def _check_magnitudes(kind, x, y, v, where):
+    """Refuse positions and values no eye produces (see ``MAX_WAVEFRONT_UM``, ``MAX_SLOPE_MRAD``,
+    ``MAX_POSITION_MM``), naming the first sample over the bound."""
+    for name, arr in (("x_mm", x), ("y_mm", y)):
+        over = np.flatnonzero(np.abs(arr) > MAX_POSITION_MM)
+        if over.size:
+            i = int(over[0])
+            raise VrrInputError(f"{where}: sample {i} has {name} = {arr[i]:g} mm, beyond "
+                                f"±{MAX_POSITION_MM:g} mm (pupils are a few mm); check the units "
+                                "and the sample spacing")
+    bound, unit = (MAX_WAVEFRONT_UM, "µm") if kind == "map" else (MAX_SLOPE_MRAD, "mrad")
+    over = np.flatnonzero(np.abs(v.reshape(x.size, -1)).max(axis=1) > bound)
+    if over.size:
+        i = int(over[0])
+        value = v[i] if kind == "map" else v[i][np.argmax(np.abs(v[i]))]
+        raise VrrInputError(f"{where}: sample {i} at ({x[i]:g}, {y[i]:g}) mm has "
+                            f"{'W' if kind == 'map' else 'a slope'} = {value:g} {unit}, beyond "
+                            f"±{bound:g} {unit}, which no eye's wavefront reaches; check the units "
+                            "and the value")
+
+
 # ---------------------------------------------------------------------------------------------
 # Reading: shared helpers
 
 
 def _read_bytes(path):
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise VrrInputError(f"{path}: no such file; check the path") from None
-    except IsADirectoryError:
-        raise VrrInputError(f"{path}: is a folder; give a measurement file") from None
-    except OSError as exc:
-        raise VrrInputError(f"{path}: cannot read ({exc.strerror}); check the file") from None
+    return read_regular_file(path, "a measurement file")
 
 
 def _decode(path, data):
@@ -205,7 +242,7 @@ def _header(path, lines):
     """``# key: value`` lines: {lower-case key: (value, lineno)}; a repeated key is an error."""
     header = {}
     for lineno, line in enumerate(lines, 1):
-        match = _HEADER_RE.match(line.strip())
+        match = HEADER_RE.match(line.strip())
         if not match:
             continue
         key, value = match.group(1).lower(), match.group(2).strip()
@@ -231,7 +268,7 @@ def _header_number(path, header, key, *, positive=True):
     if not math.isfinite(value) or (positive and value <= 0):
         raise VrrInputError(f"{path}, line {lineno}: {key} must be a finite number > 0; "
                             f"got {text!r}")
-    problem = _check_value("wavelength_nm" if key == "wavelength_nm" else key, value)
+    problem = check_field_value("wavelength_nm" if key == "wavelength_nm" else key, value)
     if problem:
         raise VrrInputError(f"{path}, line {lineno}: {problem}")
     return value
@@ -309,35 +346,108 @@ def _is_column_line(text):
 
 
 def detect_kind(path) -> str:
-    """What a measurement file holds, by content: 'map', 'slopes' or 'zemax'.
+    """What a measurement file holds, by content: 'map', 'slopes', 'zemax' or 'coefficients'.
 
     A NumPy ``.npy`` array (by its magic bytes) is a map. A text file naming "Zernike Standard
-    Coefficient" is a Zemax listing. Otherwise the first line that is not a ``#`` comment
-    decides: a line of column names (``x_mm,y_mm,…``) starts a slope table, numbers start a map.
+    Coefficient" is a Zemax listing. A Zernike coefficient file (what ``vrr eye`` reads, not a
+    measurement) is 'coefficients': vrr JSON with a ``coefficients`` field, a vrr-eye CSV header
+    (``# format: vrr-eye`` or an ``# ordering:`` line, keys no measurement has), one value per
+    line (a bare list) or ``index,value`` lines (whole-number, distinct indices). Otherwise the
+    first line that is not a ``#`` comment decides: a line of column names (``x_mm,y_mm,…``)
+    starts a slope table, numbers start a map (which must then be a 2-D grid).
 
     Raises
     ------
     VrrInputError
-        Missing, empty, binary, non-UTF-8 file, or prose (no line of numbers).
+        Missing, empty, binary, non-UTF-8 file, not a regular file, or prose (no line of numbers).
     """
-    path = Path(path)
+    return _detect(Path(path))[0]
+
+
+def _detect(path):
+    """(kind, why) for ``path``: ``why`` says what marks a coefficient file (else None)."""
     form, content = _load(path)
     if form == "npy":
-        return "map"
+        return "map", None
     return _kind_of_text(path, content)
 
 
 def _kind_of_text(path, text):
-    if _ZEMAX_RE.search(text[:5000]):
-        return "zemax"
-    rows = _data_lines(text.splitlines())
+    if looks_like_zemax(text):
+        return "zemax", None
+    lines = text.splitlines()
+    why = _coefficient_header(path, text, lines)
+    if why:
+        return "coefficients", why
+    rows = _data_lines(lines)
     if not rows:
         raise VrrInputError(f"{path}: only comments, no data; expected a wavefront map or a slope "
                             "table (see wavefronts/README.md)")
     if _is_column_line(rows[0][1]):
-        return "slopes"
+        return "slopes", None
     _no_numbers(path, rows)
-    return "map"
+    why = _coefficient_rows(rows)
+    if why:
+        return "coefficients", why
+    return "map", None
+
+
+def _coefficient_header(path, text, lines):
+    """What marks ``text`` as a vrr coefficient file by its header, or None.
+
+    vrr JSON (an object with ``coefficients``, or ``format: vrr-eye``), or a ``# key: value``
+    header with ``format: vrr-eye`` or an ``ordering`` line (ANSI/Noll: only coefficients have
+    one). The other vrr-eye keys (``pupil_mm``, ``wavelength_nm``, ``eye``, ``units``) are shared
+    with maps and slope tables and decide nothing.
+    """
+    if text.lstrip()[:1] in ("{", "["):
+        try:
+            doc = json.loads(text)
+        except (ValueError, RecursionError):
+            return None
+        if isinstance(doc, dict):
+            keys = {str(k).lower(): v for k, v in doc.items()}
+            if "coefficients" in keys:
+                return "vrr JSON with a 'coefficients' field"
+            if str(keys.get("format", "")).strip().lower() == "vrr-eye":
+                return "vrr JSON, format vrr-eye"
+        return None
+    for lineno, line in enumerate(lines, 1):
+        match = HEADER_RE.match(line.strip())
+        if not match:
+            continue
+        key, value = match.group(1).lower(), match.group(2).strip()
+        if key == "format" and value.lower() == "vrr-eye":
+            return f"line {lineno}: format: {value}"
+        if key == "ordering":
+            return f"line {lineno}: ordering: {value}"
+    return None
+
+
+def _coefficient_rows(rows):
+    """What marks the data lines as a coefficient list, or None: one value per line, or
+    ``index,value`` lines (at least two, distinct whole-number indices ≥ 0)."""
+    if len(_split(rows[0][1])) > 2:
+        return None  # a map's row (or anything else): not a list
+    tokens = [_split(text) for _, text in rows]
+    if not all(len(t) == len(tokens[0]) and all(_is_number(v) for v in t) for t in tokens):
+        return None
+    if len(tokens[0]) == 1:
+        return "one value per line: a bare list"
+    if len(tokens[0]) == 2 and len(tokens) >= 2:
+        index = [float(t[0]) for t in tokens]
+        if (all(math.isfinite(i) and i >= 0 and i == int(i) for i in index)
+                and len(set(index)) == len(index)):
+            return "index,value lines"
+    return None
+
+
+def _coefficient_file(path, why):
+    """The one-line refusal of a Zernike coefficient file given as a measurement."""
+    return VrrInputError(
+        f"{path}: a Zernike coefficient file ({why}), not a measurement; describe it with "
+        f"`vrr eye {path} --pupil-mm P` (vrr fit reads wavefront maps, a 2-D grid of several rows "
+        "and columns, and slope tables)")
 
 
 def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
@@ -349,7 +459,9 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
     path : path-like
         The file (formats: ``wavefronts/README.md``).
     kind : {'auto', 'map', 'slopes'}
-        What the file holds; 'auto' decides from the content (:func:`detect_kind`).
+        What the file holds; 'auto' decides from the content (:func:`detect_kind`). A Zernike
+        coefficient file (vrr-eye CSV or JSON, a bare list, ``index,value`` lines) is not a
+        measurement and is refused, pointing to ``vrr eye``.
     pupil_mm : float, optional
         Pupil diameter, mm: for a map the diameter the pupil region spans (unless ``sample_mm``
         is also given, then the diameter fitted); for slopes it overrides the header and must not
@@ -367,10 +479,12 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
         raise VrrInputError(f"`kind` must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
     path = Path(path)
     if kind == "auto":
-        kind = detect_kind(path)
+        kind, why = _detect(path)
+        if kind == "coefficients":
+            raise _coefficient_file(path, why)
         if kind == "zemax":
             raise VrrInputError(f"{path}: a Zemax Zernike coefficient listing, not a measurement; "
-                                "read it with vrr.wavefront.measurements.read_zemax_zernike")
+                                "read it with vrr.wavefront.coefficients.read_zemax_zernike")
     if kind == "map":
         return read_map(path, pupil_mm=pupil_mm, sample_mm=sample_mm, wavelength_nm=wavelength_nm)
     if sample_mm is not None:
@@ -388,7 +502,9 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
 
     Row 0 is the top (+y), column 0 is −x. A CSV map may carry ``# key: value`` lines
     (``pupil_diameter_mm``, ``sample_mm``, ``wavelength_nm``, ``eye``, ``units``: um, nm or waves,
-    others kept in ``meta``); the arguments override them.
+    others kept in ``meta``); the arguments override them. The grid has at least
+    ``MIN_MAP_SIDE`` (3) rows and columns; a vrr-eye header (``format: vrr-eye``, ``ordering``)
+    marks a coefficient file, which is refused.
 
     Parameters
     ----------
@@ -410,11 +526,14 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
     form, content = _load(path)
     if form == "npy":
         grid = _npy_grid(path, content)
-        header = {}
+        header, grid_lines = {}, None
     else:
         lines = content.splitlines()
+        why = _coefficient_header(path, content, lines)
+        if why:
+            raise _coefficient_file(path, why)
         header = _header(path, lines)
-        grid = _csv_grid(path, lines)
+        grid, grid_lines = _csv_grid(path, lines)
     units = "um"
     if "units" in header:
         text, lineno = header["units"]
@@ -438,8 +557,25 @@ def read_map(path, *, pupil_mm=None, sample_mm=None, wavelength_nm=None) -> Meas
     pupil = pupil_mm if pupil_mm is not None else header_pupil
     sample = sample_mm if sample_mm is not None else header_sample
     meta = _meta(header, _MAP_KEYS, "wavefront map")
+    _check_map_values(path, grid, factor, units, grid_lines)
     return map_to_measurement(grid * factor, pupil_mm=pupil, sample_mm=sample, wavelength_nm=wl,
                               side=side, source=str(path), meta=meta)
+
+
+def _check_map_values(path, grid, factor, units, grid_lines):
+    """Refuse a height beyond ``MAX_WAVEFRONT_UM`` (after the unit conversion), naming the line
+    and column of a CSV (row and column of a .npy) and the value as written."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        over = np.argwhere(np.abs(grid) * factor > MAX_WAVEFRONT_UM)
+    if not over.size:
+        return
+    r, c = (int(i) for i in over[0])
+    where = (f"{path}, line {grid_lines[r]}, column {c + 1}" if grid_lines is not None
+             else f"{path}, row {r}, column {c}")
+    value = f"{grid[r, c]:g} µm" if factor == 1 else (f"{grid[r, c]:g} {units} = "
+                                                      f"{grid[r, c] * factor:g} µm")
+    raise VrrInputError(f"{where}: value {value} is beyond ±{MAX_WAVEFRONT_UM:g} µm (10 mm), "
+                        "which no eye's wavefront reaches; check the value and the units")
 
 
 def _npy_grid(path, data):
@@ -470,7 +606,7 @@ def _csv_grid(path, lines):
         raise VrrInputError(f"{path}: only comments, no data; expected a wavefront map (rows of "
                             "numbers, NaN outside the pupil)")
     _no_numbers(path, rows)
-    grid, width, first = [], None, None
+    grid, linenos, width, first = [], [], None, None
     for lineno, text in rows:
         tokens = _split(text)
         values = []
@@ -496,7 +632,8 @@ def _csv_grid(path, lines):
             raise VrrInputError(f"{path}, line {lineno}: {len(values)} values, but line {first} "
                                 f"has {width}; every row of a map needs the same number of values")
         grid.append(values)
-    return np.array(grid, dtype=np.float64)
+        linenos.append(lineno)
+    return np.array(grid, dtype=np.float64), linenos
 
 
 def map_to_measurement(grid, *, pupil_mm=None, sample_mm=None, wavelength_nm=None, side=None,
@@ -533,6 +670,11 @@ def map_to_measurement(grid, *, pupil_mm=None, sample_mm=None, wavelength_nm=Non
     if count == 0:
         raise VrrInputError(f"{where}: every value is NaN (all {arr.size} samples); a map needs "
                             "the wavefront inside the pupil")
+    if min(arr.shape) < MIN_MAP_SIDE:
+        raise VrrInputError(f"{where}: a wavefront map needs a 2-D grid, at least "
+                            f"{MIN_MAP_SIDE} rows and {MIN_MAP_SIDE} columns; got {arr.shape[0]} "
+                            f"× {arr.shape[1]} (a list of Zernike coefficients is read by "
+                            "`vrr eye FILE`)")
     region = binary_fill_holes(valid)
     area = int(region.sum())
     rows, cols = np.nonzero(region)
@@ -650,6 +792,20 @@ def read_slopes(path, *, pupil_mm=None, wavelength_nm=None) -> Measurement:
         values = np.column_stack([col("dx"), col("dy")]) / focal  # µm / mm = mrad
     else:
         values = np.column_stack([col("dwdx"), col("dwdy")])
+    roles = ("x", "y", "dx", "dy") if spots else ("x", "y", "dwdx", "dwdy")
+    for role, converted, bound, unit in zip(
+            roles, (x, y, values[:, 0], values[:, 1]),
+            (MAX_POSITION_MM, MAX_POSITION_MM, MAX_SLOPE_MRAD, MAX_SLOPE_MRAD),
+            ("mm", "mm", "mrad", "mrad"), strict=True):
+        over = np.flatnonzero(np.abs(converted) > bound)
+        if over.size:
+            i = int(over[0])
+            index = columns[role][0]
+            what = "position" if unit == "mm" else "slope"
+            raise VrrInputError(f"{path}, line {rows[1 + i][0]}: {names[index]} = "
+                                f"{table[i, index]:g} is a {what} of {converted[i]:g} {unit}, "
+                                f"beyond ±{bound:g} {unit}, which no eye's aberrometer measures; "
+                                "check the value and the unit in the column name")
     header_pupil = _header_pupil(path, header)
     if header_pupil is None and pupil_mm is None:
         raise VrrInputError(f"{path}: the header does not give the pupil; add "
@@ -672,7 +828,7 @@ def read_slopes(path, *, pupil_mm=None, wavelength_nm=None) -> Measurement:
     return Measurement(kind="slopes", x_mm=x, y_mm=y, values=values,
                        pupil_mm=pupil_mm if pupil_mm is not None else header_pupil,
                        wavelength_nm=wl, side=_header_side(path, header),
-                       spacing_mm=pitch if pitch is not None else _nn_spacing(x, y),
+                       spacing_mm=pitch if pitch is not None else nearest_spacing_mm(x, y),
                        source=str(path), meta=meta)
 
 
@@ -712,7 +868,7 @@ def _columns(path, lineno, names):
     return found
 
 
-def _nn_spacing(x, y):
+def nearest_spacing_mm(x, y):
     """Median nearest-neighbour distance, mm (the lenslet pitch of a regular array); None for
     fewer than 2 distinct points."""
     if x.size < 2:
@@ -728,65 +884,3 @@ def _nn_spacing(x, y):
 
 # ---------------------------------------------------------------------------------------------
 # Zemax "Zernike Standard Coefficient" listing
-
-
-def read_zemax_zernike(path, *, pupil_mm=None, wavelength_nm=None) -> CoefficientRecord:
-    """Read Zemax's "Listing of Zernike Standard Coefficient Data" (Noll order, waves).
-
-    Lines ``Z   4   0.1234 : …`` give Noll index and coefficient in waves; the ``Wavelength :
-    0.5500 µm`` line gives the wavelength. Zemax's Standard Zernikes are Noll's unit-RMS
-    polynomials, so the conversion is a reindexing to OSA j and waves × λ to µm; signs and axes
-    are taken as listed (Zemax's own conventions). The listing does not state the pupil diameter
-    in mm: give ``pupil_mm``.
-
-    Parameters
-    ----------
-    pupil_mm : float, optional
-        Diameter the coefficients are normalised to, mm.
-    wavelength_nm : float, optional
-        Overrides the listed wavelength, nm.
-
-    Returns
-    -------
-    CoefficientRecord
-        OSA coefficients in µm (terms the listing lacks are 0).
-    """
-    path = Path(path)
-    form, text = _load(path)
-    if form == "npy" or not _ZEMAX_RE.search(text[:5000]):
-        raise VrrInputError(f"{path}: not a Zemax 'Zernike Standard Coefficient' listing")
-    values, wl, wl_line = {}, None, None
-    for lineno, line in enumerate(text.splitlines(), 1):
-        m = _ZEMAX_WAVE_RE.match(line)
-        if m and wl is None:
-            value = float(m.group(1))
-            unit = (m.group(2) or "µm").lower()
-            wl, wl_line = (value if unit == "nm" else value * 1000.0), lineno
-            continue
-        m = _ZEMAX_TERM_RE.match(line)
-        if m:
-            j = int(m.group(1))
-            if j < 1:
-                raise VrrInputError(f"{path}, line {lineno}: Noll index {j}; Noll indices start "
-                                    "at 1")
-            if j in values:
-                raise VrrInputError(f"{path}, line {lineno}: Z {j} is given twice; keep one")
-            value = float(m.group(2))
-            if not math.isfinite(value):
-                raise VrrInputError(f"{path}, line {lineno}: Z {j} is not finite")
-            values[j] = value
-    if not values:
-        raise VrrInputError(f"{path}: no 'Z <index> <value>' lines; expected Zemax Zernike "
-                            "Standard coefficients")
-    if wavelength_nm is not None:
-        wl = float(wavelength_nm)
-    if wl is None:
-        raise VrrInputError(f"{path}: the listing gives no 'Wavelength :' line; pass "
-                            "--wavelength-nm (coefficients are in waves)")
-    problem = _check_value("wavelength_nm", wl)
-    if problem:
-        raise VrrInputError(f"{path}, line {wl_line}: {problem}" if wl_line else problem)
-    coeffs = _noll_vector_to_ansi(values) * (wl / 1000.0)
-    return CoefficientRecord(coefficients_um=coeffs, pupil_mm=pupil_mm, wavelength_nm=wl,
-                             side=None, source=str(path),
-                             meta={"provenance": f"Zemax Zernike Standard listing {path.name}"})
