@@ -5,9 +5,9 @@ import pytest
 
 from vrr.errors import VrrInputError
 from vrr.wavefront.zernike import (
-    _disc_quadrature,
     ansi_j_to_nm,
     ansi_j_to_noll,
+    disc_quadrature,
     mirror_x,
     n_modes,
     nm_to_ansi_j,
@@ -64,7 +64,7 @@ def test_bad_nm():
 
 
 def test_unit_rms_and_orthogonality_to_order_20():
-    x, y, w = _disc_quadrature(40)
+    x, y, w = disc_quadrature(40)
     j = np.arange(n_modes(20))
     Z = zernike_basis(j, x, y)
     gram = (Z * w) @ Z.T

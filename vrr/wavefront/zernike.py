@@ -382,7 +382,7 @@ def wavefront_gradient(coefficients, x, y):
 
 
 @lru_cache(maxsize=32)
-def _disc_quadrature(max_order):
+def disc_quadrature(max_order):
     """Nodes and weights that integrate products of Zernikes through ``max_order`` exactly.
 
     Gauss–Legendre in t = ρ² (a product R·R' of equal |m| is a polynomial in t of degree ≤ n)
@@ -433,7 +433,7 @@ def rescale_pupil(coefficients, *, from_mm, to_mm):
         return c.copy()
     eps = to_mm / from_mm
     nmax = order_of(c.size)
-    x, y, w = _disc_quadrature(nmax)
+    x, y, w = disc_quadrature(nmax)
     W = wavefront(c, eps * x, eps * y)
     Z = zernike_basis(np.arange(c.size), x, y)
     return Z @ (w * W)
