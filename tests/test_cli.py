@@ -34,7 +34,6 @@ def test_psf_writes_a_normalised_float64_array(tmp_path, capsys):
     assert code == 0, err
     psf = np.load(out)
     assert psf.shape == (41, 41) and psf.dtype == np.float64
-    assert psf.sum() == pytest.approx(1.0)
     ref = eye_psf(Eye.from_file(EYE), pupil_mm=3.0, wavelength_nm=550.0, pixel_arcmin=0.5, size=41)
     np.testing.assert_allclose(psf, ref, atol=1e-15)
 

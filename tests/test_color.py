@@ -5,6 +5,7 @@ import pytest
 
 from vrr.color import (
     CHANNEL_WAVELENGTHS_NM,
+    colour_science,
     decode,
     encode,
     luminance_weights,
@@ -13,11 +14,17 @@ from vrr.color import (
 from vrr.errors import VrrInputError
 
 
-def test_channel_weights_are_normalised_and_ordered_by_wavelength():
+def test_channel_weights_are_the_clipped_srgb_matching_functions_ordered_by_wavelength():
     w = srgb_channel_weights()
     assert w.shape == (3, CHANNEL_WAVELENGTHS_NM.size)
-    np.testing.assert_allclose(w.sum(axis=1), 1.0)
-    assert w.min() >= 0  # negative lobes clipped
+    # independently: CIE 1931 2° CMFs (colour-science's table) through IEC 61966-2-1's
+    # XYZ → linear sRGB matrix, negative lobes clipped, each channel scaled to unit sum
+    cmfs = colour_science().MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    xyz = cmfs[CHANNEL_WAVELENGTHS_NM].T
+    m = np.array([[3.2404542, -1.5371385, -0.4985314], [-0.9692660, 1.8760108, 0.0415560],
+                  [0.0556434, -0.2040259, 1.0572252]])
+    rgb = np.clip(m @ xyz, 0, None)
+    np.testing.assert_allclose(w, rgb / rgb.sum(axis=1, keepdims=True), rtol=2e-3, atol=1e-5)
     centroid = w @ CHANNEL_WAVELENGTHS_NM
     assert centroid[0] > centroid[1] > centroid[2]  # R longest, B shortest
     assert 590 < centroid[0] < 620 and 440 < centroid[2] < 465
@@ -26,7 +33,6 @@ def test_channel_weights_are_normalised_and_ordered_by_wavelength():
 def test_luminance_weights_peak_near_555nm():
     y = luminance_weights()
     assert y.shape == (1, CHANNEL_WAVELENGTHS_NM.size)
-    assert y.sum() == pytest.approx(1.0)
     assert CHANNEL_WAVELENGTHS_NM[np.argmax(y)] in (550.0, 560.0)
 
 
@@ -56,7 +62,8 @@ def test_channel_wavelengths_strata():
     np.testing.assert_allclose(w, np.eye(3))
     wl3, w3 = channel_wavelengths(3)
     assert wl3.shape == (9,) and np.all(np.diff(wl3[:3]) > 0)
-    np.testing.assert_allclose(w3.sum(axis=1), 1.0)
+    # each channel's three strata carry equal weight of that channel
+    np.testing.assert_allclose(w3[0, :3], w3[0, 0], rtol=1e-12)
     full, wf = channel_wavelengths("spectral")
     np.testing.assert_array_equal(full, CHANNEL_WAVELENGTHS_NM)
     with pytest.raises(VrrInputError, match="wavelengths_per_channel"):

@@ -56,9 +56,18 @@ def test_paraxial_refraction_adds_higher_radial_orders():
 
 
 def test_rescaling_an_eye_matches_the_wavefront():
+    from vrr.wavefront.zernike import wavefront
+
     eye = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
     small = eye.at_pupil(4.0)
     assert small.pupil_mm == 4.0
+    # the 4 mm coefficients describe the same wavefront (µm) over the central 4 mm of the 6 mm
+    rng = np.random.default_rng(11)  # points anywhere in the 4 mm pupil
+    r, t = np.sqrt(rng.uniform(0, 1, 200)), rng.uniform(0, 2 * np.pi, 200)
+    x, y = r * np.cos(t), r * np.sin(t)  # normalised to the 4 mm pupil
+    np.testing.assert_allclose(wavefront(small.coefficients_um, x, y),
+                               wavefront(eye.coefficients_um, x * 4 / 6, y * 4 / 6),
+                               rtol=0, atol=1e-9)
     # refraction of pure defocus does not depend on the pupil
     d = Eye(_astigmat(0, 90, sphere_eq_d=-2.0), 6.0, 550.0)
     assert d.at_pupil(3.0).refraction()["M"] == pytest.approx(-2.0)

@@ -74,9 +74,13 @@ def test_pupils_rescaled_down_to_half_a_millimetre(pupil):
     small = eye.at_pupil(pupil)
     assert np.all(np.isfinite(small.coefficients_um))
     assert small.hoa_rms_um() < eye.hoa_rms_um()  # aberrations shrink with the pupil
-    psf = eye_psf(eye, pupil_mm=pupil, wavelength_nm=550.0, pixel_arcmin=1.0, size=41)
-    assert np.all(np.isfinite(psf)) and psf.sum() == pytest.approx(1.0)
+    kw = dict(pupil_mm=pupil, wavelength_nm=550.0, pixel_arcmin=1.0, size=41)
+    psf = eye_psf(eye, **kw)
+    perfect = eye_psf(Eye.aberration_free(wavelength_nm=550.0), **kw)
+    assert np.all(np.isfinite(psf))
     assert eye.strehl(pupil) > 0.5  # a tiny pupil is nearly perfect
+    # ... so its PSF is nearly the Airy pattern of that pupil, the closer the smaller
+    assert np.abs(psf - perfect).max() < (0.02 if pupil < 1 else 0.5) * perfect.max()
 
 
 @pytest.mark.parametrize("wavelength", [380.0, 450.0, 700.0, 780.0])
@@ -84,9 +88,11 @@ def test_wavelengths_380_to_780_nm(wavelength):
     eye = Eye.from_file("wavefronts/indiana_60_OD_r00.csv")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
-        psf = eye_psf(eye, pupil_mm=3.0, wavelength_nm=wavelength, pixel_arcmin=1.0, size=61)
+        kw = dict(pupil_mm=3.0, wavelength_nm=wavelength, pixel_arcmin=1.0, size=61)
+        psf = eye_psf(eye, **kw)
+        perfect = eye_psf(Eye.aberration_free(wavelength_nm=wavelength), **kw)
     assert np.all(np.isfinite(psf)) and psf.min() >= 0
-    assert psf.sum() == pytest.approx(1.0)
+    assert psf.max() <= perfect.max() * (1 + 1e-9)  # no aberration beats diffraction
 
 
 def test_order_10_and_keratoconus_obey_sampling_or_say_which_limit():
@@ -97,7 +103,11 @@ def test_order_10_and_keratoconus_obey_sampling_or_say_which_limit():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TruncationWarning)
             psf = eye_psf(eye, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n)
-        assert np.all(np.isfinite(psf)) and psf.sum() == pytest.approx(1.0)
+            perfect = eye_psf(Eye.aberration_free(wavelength_nm=550.0), pupil_mm=6.0,
+                              wavelength_nm=550.0, pixel_arcmin=1.0, size=n)
+        assert np.all(np.isfinite(psf))
+        # no aberration beats diffraction: the peak stays below the diffraction-limited one
+        assert psf.max() <= perfect.max() * (1 + 1e-9)
         with pytest.raises(SamplingError, match=rf"use size ≥ {n}\b"):
             eye_psf(eye, pupil_mm=6.0, wavelength_nm=550.0, pixel_arcmin=1.0, size=n - 8)
 
@@ -122,13 +132,29 @@ def test_repeated_runs_are_bit_identical():
     assert a.tobytes() == b.tobytes()
 
 
-def test_no_ringing_outside_the_input_range():
-    # a hard black/white checkerboard at mixed depths: FFT ringing must not escape [0, 1]
+def test_fft_blur_of_a_hard_checkerboard_equals_direct_convolution():
+    # The output is clipped to the input's range, so "no ringing" is tested against the exact
+    # answer instead: a black/white checkerboard split between two neighbouring slices (which
+    # blend: R = Σ B_k(α_k·c) / Σ B_k(α_k)), each blurred by its own disc, computed here by
+    # direct convolution with edge replication. FFT ringing or wrap-around would show as a
+    # difference the clip cannot hide.
+    from scipy.ndimage import convolve
+
+    from vrr.engine.composite import render_slices
+    from vrr.optics.camera import disc_kernel
+
     cb = (np.indices((32, 32)).sum(axis=0) // 4 % 2).astype(np.float32)
-    depth = np.where(np.arange(32)[None, :] < 16, 0.5, 3.0) * np.ones((32, 1))
-    img = simulate(_scene(np.repeat(cb[..., None], 3, axis=2), depth), None, pupil_mm=6.0,
-                   focus_m=1.0)
-    assert img.min() >= -1e-6 and img.max() <= 1.0 + 1e-6
+    near = np.arange(32)[None, :] < 16
+    defocus = np.where(near, 0.125, 0.0) * np.ones((32, 1))
+    kernels = {0.0: disc_kernel(5.0), 0.125: disc_kernel(9.0)}
+    img = render_slices(cb[..., None], defocus, lambda d, c: kernels[round(d, 3)],
+                        shared_kernel=True, crop_energy=1.0)
+    num = den = 0.0
+    for d, k in kernels.items():
+        alpha = (defocus == d).astype(float) * np.ones((32, 32))
+        num = num + convolve(alpha * cb, k, mode="nearest")
+        den = den + convolve(alpha, k, mode="nearest")
+    np.testing.assert_allclose(img[..., 0], num / den, rtol=0, atol=2e-5)
 
 
 # ---- property-based: broken input gives a valid result or one clear error ----------------------
@@ -146,6 +172,53 @@ def test_any_bytes_as_a_coefficient_file(tmp_path, data):
         assert "\n" not in msg and str(path) in msg
     else:
         assert np.all(np.isfinite(rec.coefficients_um))
+
+
+_NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64).map(repr),
+    st.integers(-10**6, 10**6).map(str),
+    st.sampled_from(["0", "-0.0", "1e308", "-1e308", "1e-320", "nan", "NaN", "inf", "-inf", "1e",
+                     ".", "+", "0x10", "1_000", "١٢", "3,5", " 7 ", ""]))
+_SEPARATORS = st.sampled_from([",", "\t", " ", ";", ", ", "  "])
+_HEADERS = st.sampled_from([
+    "# format: vrr-eye", "# version: 1", "# ordering: ansi", "# ordering: noll", "# units: um",
+    "# units: nm", "# units: waves", "# pupil_mm: 6", "# pupil_mm: -1", "# pupil_mm: nan",
+    "# wavelength_nm: 550", "# wavelength_nm: 5e9", "# eye: OD", "# eye: left", "# age_years: 60",
+    "# pupil 5.0 mm", "j,c_um", "index,value", "# comment", "", "{", "[1, 2]"])
+
+
+@st.composite
+def _near_valid_file(draw):
+    """Text a coefficient reader must parse or refuse in one line: headers, numbers of every
+    kind (huge, tiny, NaN, malformed) in one or more columns, index,value rows, blank lines."""
+    lines = draw(st.lists(_HEADERS, max_size=4))
+    columns = draw(st.integers(1, 4))
+    sep = draw(_SEPARATORS)
+    indexed = draw(st.booleans())
+    for i in range(draw(st.integers(0, 30))):
+        row = [draw(_NUMBERS) for _ in range(columns)]
+        lines.append(sep.join(([str(i)] if indexed else []) + row))
+        if draw(st.integers(0, 9)) == 0:
+            lines.append(draw(_HEADERS))
+    return "\n".join(lines) + draw(st.sampled_from(["", "\n", "\r\n"]))
+
+
+@settings(max_examples=200, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(_near_valid_file())
+def test_near_valid_coefficient_files_parse_or_fail_in_one_line(tmp_path, text):
+    """Most of these reach the number and header parsers (random bytes rarely do)."""
+    path = tmp_path / "eye.csv"
+    path.write_text(text, encoding="utf-8")
+    try:
+        rec = read_coefficients(path, eye_index=0)
+    except VrrInputError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and str(path) in msg, msg
+    else:
+        c = np.asarray(rec.coefficients_um)
+        assert c.size >= 1 and np.all(np.isfinite(c))
+        assert rec.pupil_mm is None or (math.isfinite(rec.pupil_mm) and rec.pupil_mm > 0)
 
 
 @settings(max_examples=25, deadline=None)

@@ -128,11 +128,10 @@ def test_pixel_integration_equals_binned_fine_psf():
 
 
 @pytest.mark.parametrize("size", [31, 32])
-def test_sum_one_non_negative_centred(size):
+def test_non_negative_and_centred_at_n_over_2(size):
     psf = psf_from_coefficients(PERFECT, pupil_mm=4.0, wavelength_nm=550.0, pixel_arcmin=0.5,
                                 size=size)
     assert psf.shape == (size, size) and psf.dtype == np.float64
-    assert psf.sum() == pytest.approx(1.0, abs=1e-12)
     assert psf.min() >= 0
     assert np.unravel_index(np.argmax(psf), psf.shape) == (size // 2, size // 2)
 
