@@ -359,3 +359,15 @@ def test_console_script_exits_2_without_traceback(tmp_path):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1
     assert "no such file" in res.stderr
+
+
+@pytest.mark.parametrize("table", ["sampleZernikeCoeffs.tsv", "indiana_60_OD_sample.csv"])
+def test_a_multi_eye_coefficient_table_is_not_fitted_as_a_map(capsys, table):
+    # a NaN-free table (rows = j, one column per eye) parsed as a 65 × 9 "map" and exited 0
+    code, out, err = run(capsys, "fit", ROOT / "wavefronts" / table, "--pupil-mm", "6")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "not a round pupil" in err and "vrr eye" in err and "--kind map" in err
+    # forced, the reader does as it is told
+    code, out, err = run(capsys, "fit", ROOT / "wavefronts" / table, "--pupil-mm", "6",
+                         "--kind", "map", "--max-order", "2", "--json")
+    assert code == 0, err

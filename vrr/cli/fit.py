@@ -92,7 +92,8 @@ def _cmd_fit(args):
                                     wavelength_nm=args.wavelength_nm)
         result = fit_listing(record, max_order=args.max_order)
     else:
-        measurement = read_measurement(args.file, kind=kind, pupil_mm=args.pupil_mm,
+        # `auto` again when the file's kind was detected: the reader then checks it looks like one
+        measurement = read_measurement(args.file, kind=args.kind, pupil_mm=args.pupil_mm,
                                        sample_mm=args.sample_mm,
                                        wavelength_nm=args.wavelength_nm)
         if args.out and measurement.wavelength_nm is None:

@@ -478,7 +478,8 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
     if kind not in KINDS:
         raise VrrInputError(f"`kind` must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
     path = Path(path)
-    if kind == "auto":
+    auto = kind == "auto"
+    if auto:
         kind, why = _detect(path)
         if kind == "coefficients":
             raise _coefficient_file(path, why)
@@ -486,11 +487,30 @@ def read_measurement(path, *, kind: str = "auto", pupil_mm=None, sample_mm=None,
             raise VrrInputError(f"{path}: a Zemax Zernike coefficient listing, not a measurement; "
                                 "read it with vrr.wavefront.coefficients.read_zemax_zernike")
     if kind == "map":
-        return read_map(path, pupil_mm=pupil_mm, sample_mm=sample_mm, wavelength_nm=wavelength_nm)
+        m = read_map(path, pupil_mm=pupil_mm, sample_mm=sample_mm, wavelength_nm=wavelength_nm)
+        if auto:
+            _check_round(path, m)
+        return m
     if sample_mm is not None:
         raise VrrInputError(f"{path}: --sample-mm applies to wavefront maps; a slope table gives "
                             "its lenslet positions in mm (leave --sample-mm out)")
     return read_slopes(path, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm)
+
+
+#: The most a map's valid region may be longer than wide (read with ``kind='auto'``): a pupil is
+#: round, while a table of several eyes' coefficients (one column per eye) is long and narrow.
+MAX_MAP_ASPECT = 3.0
+
+
+def _check_round(path, m: Measurement) -> None:
+    """Refuse a 'map' whose samples span a long, narrow strip: a coefficient table, not a pupil."""
+    wx, wy = float(np.ptp(m.x_mm)), float(np.ptp(m.y_mm))
+    if min(wx, wy) > 0 and max(wx, wy) / min(wx, wy) <= MAX_MAP_ASPECT:
+        return
+    raise VrrInputError(f"{path}: its numbers span {wx:.3g} × {wy:.3g} mm, not a round pupil: it "
+                        "looks like a table of Zernike coefficients (one column or row per eye); "
+                        "describe an eye with `vrr eye FILE --eye-index K`, or pass --kind map "
+                        "if it is a wavefront map")
 
 
 # ---------------------------------------------------------------------------------------------
