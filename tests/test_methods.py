@@ -15,6 +15,7 @@ from vrr.optics.camera import IDFS, ThinLens, disc_kernel, gaussian_kernel
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
 from vrr.scenes import layers as L
+from vrr.scenes.scene import scene_from_arrays
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 
@@ -210,6 +211,70 @@ def test_shinya_with_a_measured_eye_traces_the_reference_renderers_rays():
     mirrored = render_reference(scene, EYE.mirrored(), pupil_mm=5.0, accommodation_d=0.0,
                                 n_pupil=32)
     assert np.abs(mirrored - img).max() > 0.05  # the orientation of the eye's blur shows
+
+
+MYOPE = Eye.from_file("wavefronts/case_myope_-3D.csv")  # best focus −2.86 D at 4 mm, 550 nm
+
+
+def _point_on_a_plane(depth_m, n=96, pitch=0.6e-3):
+    rgb = np.zeros((n, n, 1), np.float32)
+    rgb[n // 2, n // 2] = 1.0
+    return scene_from_arrays(rgb, np.full((n, n), depth_m), pixel_pitch_rad=pitch)
+
+
+def _rms_radius_px(img):
+    """√(E[r²]) of an image's energy about its centroid, pixels."""
+    i = img[..., 0].astype(np.float64)
+    i = i / i.sum()
+    y, x = np.indices(i.shape)
+    cy, cx = (i * y).sum(), (i * x).sum()
+    return float(np.sqrt((i * ((y - cy) ** 2 + (x - cx) ** 2)).sum()))
+
+
+def test_every_method_blurs_a_myope_by_its_own_refraction_as_the_slices_do():
+    # The −3 D myope at 4 mm fixating 3 m: A = clamp(−2.86 + 0.33, 0, …) = 0, so a plane at 3 m
+    # has ΔD = A − 1/z = −0.33 D, and its effective defocus, ΔD less the eye's best focus, is
+    # +2.53 D of myopic blur: a disc 4 mm × 2.53 D = 10.1 mrad = 16.8 px across, RMS radius
+    # d/(2√2) = 5.95 px. The slices' PSF (the full coefficients) has it; so must the per-pixel
+    # methods. Before the eye's refraction entered blur_diameter_rad, Rokita's circle was
+    # 4 mm × 0.33 D (RMS radius 0.80 px: nearly sharp).
+    optics = EyeOptics(MYOPE, pupil_mm=4.0, focus_m=3.0, monochromatic_nm=550.0)
+    best_focus = optics.state.best_focus_d
+    assert optics.accommodation_d == 0.0 and best_focus == pytest.approx(-2.86, abs=0.01)
+    pitch = 0.6e-3
+    radius = {name: _rms_radius_px(METHODS[name](_point_on_a_plane(3.0), optics))
+              for name in ("slices", "potmesil", "rokita", "shinya")}
+    disc_px = 4e-3 * (-1 / 3 - best_focus) / pitch
+    assert radius["rokita"] == pytest.approx(disc_px / (2 * math.sqrt(2)), rel=0.01)
+    # Measured: slices 5.79, potmesil 5.79 (the same kernels), rokita 5.95, shinya 5.83 px. The
+    # eye's PSF is not the defocus disc: its higher-order aberrations and diffraction widen it,
+    # the 0.999 energy crop of its kernels narrows it (net −2.7 % here); Shinya samples the pupil
+    # with 48 rays. 10 % holds all that and refuses the old, 7× too small, circle.
+    for name in ("potmesil", "rokita", "shinya"):
+        assert radius[name] == pytest.approx(radius["slices"], rel=0.10), (name, radius)
+    # At the eye's far point (1/2.86 D = 0.35 m) the effective defocus is 0: every method is
+    # sharp (slices: the higher-order aberrations' 0.79 px; Rokita with pupil·|ΔD| had 6.7 px).
+    far = _point_on_a_plane(-1.0 / best_focus)
+    for name in ("slices", "rokita"):
+        assert _rms_radius_px(METHODS[name](far, optics)) < 1.0, name
+    # The same eye with its accommodation given has the same blur (its best focus searched).
+    given = EyeOptics(MYOPE, pupil_mm=4.0, accommodation_d=0.0, monochromatic_nm=550.0)
+    assert given.state.best_focus_d is None
+    np.testing.assert_allclose(given.blur_diameter_rad([-1 / 3, 0.0]),
+                               optics.blur_diameter_rad([-1 / 3, 0.0]), rtol=1e-12)
+    assert given.best_focus_d == best_focus
+
+
+def test_an_aberration_free_eye_blurs_as_the_thin_lens_of_its_pupil():
+    # No refraction of its own: the circle stays pupil·|ΔD|, and Rokita through the eye is
+    # Rokita through the thin lens focused where the eye accommodates (1/3 m⁻¹ = A), in the same
+    # bins (a thin lens's default bins follow its circle's growth; an eye's are 1/8 D).
+    eye = EyeOptics(pupil_mm=4.0, focus_m=3.0)
+    d = np.array([-2.0, -1 / 3, 0.0, 1.5])
+    np.testing.assert_allclose(eye.blur_diameter_rad(d), 4e-3 * np.abs(d), rtol=0, atol=1e-15)
+    scene = L.layered_scene([L.plane(TEXTURE, depth_m=0.5)], pixel_pitch_rad=PITCH).flatten()
+    np.testing.assert_array_equal(rokita(scene, eye, step_d=0.125),
+                                  rokita(scene, ThinLens(4.0, 3.0), step_d=0.125))
 
 
 @pytest.mark.parametrize("method", list(METHODS))

@@ -31,8 +31,10 @@ it (edge-replicated frame, as in :mod:`vrr.engine.composite`).
 
 Bins. With a thin lens the default bin width makes the circle of confusion grow by at most
 :data:`vrr.optics.camera.BIN_DIAMETER_PX` (½ px of diameter) from bin to bin (never wider than 1/8
-D); with an eye, 1/8 D (each bin costs a PSF per channel). Cost: one FFT of the bin's bounding box
-(grown by the kernel radius) per bin; memory, the frame's sums plus one box.
+D); with an eye, 1/8 D (each bin costs a PSF per channel). An eye's kernel for a bin is its PSF
+with the bin's ΔD added to its coefficients, so it holds the eye's own refraction, as the slices'
+kernels do (``tests/test_methods.py`` compares the blur of a −3 D myope). Cost: one FFT of the
+bin's bounding box (grown by the kernel radius) per bin; memory, the frame's sums plus one box.
 
 References
 ----------

@@ -8,8 +8,9 @@ variance n/2 per axis; the number of passes is chosen from the blur size so that
 the circle of confusion's second moment: a uniform disc d pixels across has ``σ² = d²/16`` per
 axis, so ``n = ⌊d²/8⌋`` passes and one last pass ``[a, 1 − 2a, a]`` (separable, variance 2a,
 a ∈ [0, ¼)) makes up the remainder exactly (:func:`passes_for`). The diameter is the optics'
-:meth:`~vrr.optics.camera.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD|, its aberrations and
-chromatic blur not counted — Rokita's blur is isotropic and shape-free by construction).
+:meth:`~vrr.optics.camera.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD − best focus|, the
+scene's defocus plus the eye's own refraction, as its PSFs have it; its higher-order aberrations
+and chromatic blur not counted — Rokita's blur is isotropic and shape-free by construction).
 
 How far from a uniform disc
     By the central limit theorem the n-pass kernel tends to a Gaussian of σ = d/4, not to the

@@ -3,7 +3,8 @@
 Every method of :mod:`vrr.methods` takes a scene and an :class:`Optics` and asks it only for
 
 - ``defocus_map(depth_m)``: each pixel's defocus ΔD (D), positive beyond the focus;
-- ``blur_diameter_rad(defocus_d)``: the circle of confusion's angular diameter (rad);
+- ``blur_diameter_rad(defocus_d)``: the circle of confusion's angular diameter (rad); for an eye,
+  of ΔD plus the eye's own defocus (its refraction, which its kernels and rays contain too);
 - ``kernel(defocus_d, *, pixel_pitch_rad, channel=None)``: the blur kernel of one defocus at the
   scene's pixel pitch, odd square, centred at (n//2, n//2), non-negative, summing to 1,
   pixel-integrated (each pixel holds the IDF's energy over its area: PSF ⊛ pixel box at integer
@@ -110,8 +111,10 @@ class Optics(ABC):
     def blur_diameter_rad(self, defocus_d) -> np.ndarray:
         """Angular diameter of the circle of confusion, ``aperture·|ΔD|``, radians (float64).
 
-        Domain: ΔD in diopters, any shape; NaN gives NaN, ±inf gives inf. For an eye it is the
-        first-order geometric size of the defocus blur (its aberrations not counted).
+        Domain: ΔD in diopters, any shape; NaN gives NaN, ±inf gives inf. An eye
+        (:meth:`vrr.optics.eye_optics.EyeOptics.blur_diameter_rad`) adds its own defocus, its
+        refraction, to ΔD: ``pupil·|ΔD − best_focus|``, so that every per-pixel method sees the
+        defocus its kernels and rays contain (higher-order aberrations not counted).
         """
         return self.aperture_mm * 1e-3 * np.abs(np.asarray(defocus_d, dtype=np.float64))
 

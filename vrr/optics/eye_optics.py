@@ -5,7 +5,10 @@ slices method with it): the eye corrected or not, accommodated as a real one wou
 (:func:`vrr.optics.focus.eye_state`), the wavelengths that make each channel (:class:`Light`),
 its per-slice kernels (:class:`vrr.optics.psf.KernelBank`: aberrations, defocus, chromatic
 defocus, sRGB channel weights, the patient view) and its rays (:func:`vrr.optics.pupil.eye_rays`).
-The blur diameter is the first-order geometric size ``pupil·|ΔD|`` (aberrations not counted).
+The blur diameter is the first-order geometric size of the eye's *effective* defocus,
+``pupil·|ΔD − best_focus|``: the scene's ``ΔD = A − 1/z`` plus the eye's own refraction, which its
+kernels and rays contain through its coefficients (:meth:`EyeOptics.blur_diameter_rad`); its
+higher-order aberrations and chromatic blur are not counted.
 """
 
 from __future__ import annotations
@@ -175,6 +178,7 @@ class EyeOptics(Optics):
         self.max_memory_bytes = max_memory_bytes
         self.workers = workers
         self._banks: dict = {}
+        self._best_focus: float | None = None
 
     def __repr__(self):
         return (f"EyeOptics({self.eye.name or 'aberration-free'!r}, pupil_mm="
@@ -192,6 +196,42 @@ class EyeOptics(Optics):
     def accommodation_d(self) -> float:
         """Accommodation A, D."""
         return self.state.accommodation_d
+
+    @property
+    def best_focus_d(self) -> float:
+        """The eye's best focus at this pupil and the data wavelength, D (−3 for a −3 D myope).
+
+        The ΔD that cancels the eye's own defocus (docs/conventions.md, "Focusing and best
+        focus"): the state's when ``focus_m`` was given (the search the accommodation used),
+        otherwise searched on first use (``accommodation_d`` given:
+        :meth:`vrr.optics.eye.Eye.best_focus_d` of the eye as it renders, corrected when
+        ``correct``; a few seconds, cached per eye and pupil). 0 for an aberration-free eye,
+        without a search.
+        """
+        if self.state.best_focus_d is not None:
+            return float(self.state.best_focus_d)
+        if self._best_focus is None:
+            self._best_focus = (0.0 if self.eye.is_aberration_free
+                                else float(self.eye.best_focus_d(self.state.pupil_mm)))
+        return self._best_focus
+
+    def blur_diameter_rad(self, defocus_d) -> np.ndarray:
+        """Angular diameter of the eye's defocus blur, ``pupil·|ΔD − best_focus|``, radians.
+
+        ``ΔD = A − 1/z`` (D, any shape; NaN gives NaN, ±inf gives inf) is what the scene adds;
+        the eye's own defocus adds to it, so the blur vanishes where ΔD equals
+        :attr:`best_focus_d`, where the eye's PSF (its kernels, its rays: the full coefficients)
+        is sharpest. The first-order geometric size of that effective defocus: the eye's
+        higher-order aberrations and chromatic defocus are not counted (Rokita's isotropic blur
+        has no shape to give them).
+
+        Why the best focus and not the second-order refraction M: the kernels other methods use
+        are sharpest at the best focus, and with spherical aberration M lies elsewhere (the −3 D
+        myope at 4 mm: M = −2.75 D, best focus −2.86 D); and the same eye gives the same blur
+        whether its accommodation was found from ``focus_m`` or given as ``accommodation_d``.
+        """
+        d = np.asarray(defocus_d, dtype=np.float64)
+        return self.aperture_mm * 1e-3 * np.abs(d - self.best_focus_d)
 
     def light(self, channels: int):
         """``(EyeState, Light)`` for a scene of ``channels`` channels (1 or 3)."""
