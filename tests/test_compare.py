@@ -1,11 +1,22 @@
 """Comparison helpers and the `vrr compare` command."""
 
+import sys
+import types
+from unittest.mock import MagicMock
+
 import numpy as np
 import pytest
 
 from vrr.cli.main import main
 from vrr.errors import VrrInputError
-from vrr.methods.compare import compare, edge_band, errors, vergence_edge_band
+from vrr.methods.compare import (
+    Comparison,
+    compare,
+    edge_band,
+    errors,
+    figure,
+    vergence_edge_band,
+)
 from vrr.optics.camera import ThinLens
 from vrr.scenes.layers import bar, layered_scene, plane
 
@@ -111,3 +122,47 @@ def test_cli_compare_writes_a_figure(tmp_path, capsys):
                  "--aperture-mm", "6", "--focus-m", "2.5", "--methods", "slices,magic",
                  "--out", str(tmp_path / "x.png")])
     assert code == 2 and "--methods" in capsys.readouterr()[1]
+
+
+def _tiny_comparison():
+    r = Comparison()
+    r.images["slices"] = np.full((4, 4, 3), 0.5, np.float32)
+    r.seconds["slices"] = 0.1
+    return r
+
+
+def _stand_in_without_pyplot():
+    m = types.ModuleType("matplotlib")  # a module, even versioned, but no pyplot below it
+    m.__version__ = "3.9.0"
+    m.use = lambda *args, **kwargs: None
+    return m
+
+
+@pytest.mark.parametrize("hidden", ["absent", "stand-in module", "colour-science mock"])
+def test_a_figure_without_a_real_matplotlib_says_how_to_install_it(hidden, monkeypatch, tmp_path):
+    # absent: None in sys.modules makes `import matplotlib` raise ImportError. colour-science,
+    # when matplotlib is missing, puts MagicMocks there instead, which import without error; a
+    # figure drawn with them died later in "not enough values to unpack".
+    if hidden == "absent":
+        main_module, pyplot_module = None, None
+    elif hidden == "stand-in module":
+        main_module, pyplot_module = _stand_in_without_pyplot(), None
+    else:
+        main_module, pyplot_module = MagicMock(), MagicMock()
+    monkeypatch.setitem(sys.modules, "matplotlib", main_module)
+    if pyplot_module is None and hidden != "absent":
+        monkeypatch.delitem(sys.modules, "matplotlib.pyplot", raising=False)
+    else:
+        monkeypatch.setitem(sys.modules, "matplotlib.pyplot", pyplot_module)
+    out = tmp_path / "fig.png"
+    with pytest.raises(VrrInputError) as info:
+        figure(_tiny_comparison(), out)
+    assert str(info.value) == 'figures need matplotlib: pip install "vrr[figures]"'
+    assert not out.exists()
+
+
+def test_a_figure_with_matplotlib_is_a_png(tmp_path):
+    pytest.importorskip("matplotlib.pyplot")
+    out = tmp_path / "fig.png"
+    figure(_tiny_comparison(), out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -191,19 +191,47 @@ def compare(scene, optics, *, methods=("slices", "potmesil", "rokita", "shinya")
     return out
 
 
-def figure(result: Comparison, path, *, encoding="srgb", title="", force=False, inputs=()):
-    """Write the images side by side (reference last) with the metrics table, as a PNG.
+#: What a figure without matplotlib raises (one line: the parameter is the install).
+NO_MATPLOTLIB = 'figures need matplotlib: pip install "vrr[figures]"'
 
-    Needs matplotlib (``pip install matplotlib``); written atomically, replaced only with
-    ``force``.
+
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend, or :class:`VrrInputError` when there is no real
+    matplotlib.
+
+    An ``ImportError`` guard is not enough: when matplotlib is absent, colour-science (imported
+    by :mod:`vrr.color`) puts ``unittest.mock.MagicMock`` stand-ins into ``sys.modules`` for
+    ``matplotlib`` and ``matplotlib.pyplot``, which import without error and then fail inside the
+    figure (``plt.subplots`` unpacks a mock). A real matplotlib is a module object with a string
+    ``__version__`` whose ``pyplot`` is a module with ``subplots``; anything else is refused.
     """
+    import types
+
     try:
         import matplotlib
-
+    except ImportError:
+        raise VrrInputError(NO_MATPLOTLIB) from None
+    if not (isinstance(matplotlib, types.ModuleType)
+            and isinstance(getattr(matplotlib, "__version__", None), str)
+            and callable(getattr(matplotlib, "use", None))):
+        raise VrrInputError(NO_MATPLOTLIB)
+    try:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise VrrInputError("figures need matplotlib: pip install matplotlib") from None
+        raise VrrInputError(NO_MATPLOTLIB) from None
+    if not (isinstance(plt, types.ModuleType) and callable(getattr(plt, "subplots", None))):
+        raise VrrInputError(NO_MATPLOTLIB)
+    return plt
+
+
+def figure(result: Comparison, path, *, encoding="srgb", title="", force=False, inputs=()):
+    """Write the images side by side (reference last) with the metrics table, as a PNG.
+
+    Needs matplotlib (``pip install "vrr[figures]"``; :func:`pyplot` checks it); written
+    atomically, replaced only with ``force``.
+    """
+    plt = pyplot()
     from vrr.color import encode
     from vrr.files import atomic_write
 
