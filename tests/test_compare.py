@@ -18,7 +18,7 @@ from vrr.methods.compare import (
     vergence_edge_band,
 )
 from vrr.optics.camera import ThinLens
-from vrr.scenes.layers import bar, layered_scene, plane
+from vrr.scenes.layers import bar, layered_scene, plane, tilted_plane
 
 
 def test_edge_band_marks_depth_edges_only():
@@ -97,6 +97,24 @@ def test_errors():
     assert e["rms"] == pytest.approx(0.1) and e["max"] == pytest.approx(0.1)
     assert e["psnr_db"] == pytest.approx(20.0) and e["band_rms"] == pytest.approx(0.1)
     assert errors(a, a)["psnr_db"] == float("inf")
+
+
+def test_without_depth_edges_the_edge_band_error_is_none_and_printed_as_a_dash(tmp_path):
+    a = np.zeros((4, 4, 3))
+    b = np.full((4, 4, 3), 0.1)
+    assert errors(b, a)["band_rms"] is None  # no band given
+    assert errors(b, a, band=np.zeros((4, 4), bool))["band_rms"] is None  # an empty band
+    # A tilted plane, 1 m to 2 m over 32 columns: 0.016 D between neighbours, no depth edge.
+    rgb = np.random.default_rng(1).uniform(0.2, 0.9, (32, 32, 3)).astype(np.float32)
+    scene = layered_scene([tilted_plane(rgb, depth_first_m=1.0, depth_last_m=2.0)], fov_deg=4.0)
+    r = compare(scene, ThinLens(4.0, 1.5), methods=("rokita",), n_pupil=16)
+    assert not r.band.any() and r.errors["rokita"]["band_rms"] is None
+    assert r.errors["rokita"]["rms"] > 0
+    row = r.table().splitlines()[1]
+    assert row.startswith("rokita") and row.endswith("— (no edges)") and "nan" not in row
+    pytest.importorskip("matplotlib.pyplot")
+    figure(r, tmp_path / "fig.png")  # the panel titles take the missing band too
+    assert (tmp_path / "fig.png").stat().st_size > 0
 
 
 def test_compare_on_the_survey_figure_4_scene():

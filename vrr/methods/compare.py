@@ -99,17 +99,26 @@ def edge_band(depth_m, *, width_px=3, jump_d=EDGE_JUMP_D) -> np.ndarray:
 
 
 def errors(image, reference, *, band=None, peak=1.0) -> dict:
-    """RMS, maximum and PSNR (dB, against ``peak``) of ``image − reference``, and in ``band``."""
+    """RMS, maximum and PSNR (dB, against ``peak``) of ``image − reference``, and in ``band``.
+
+    ``band_rms`` is the RMS over the pixels of ``band`` (an H×W mask), or None when there is no
+    band or it is empty (a scene without depth edges, such as a tilted plane): no pixels, no
+    error, rather than a NaN that prints as ``nan``.
+    """
     d = np.asarray(image, np.float64) - np.asarray(reference, np.float64)
     rms = float(np.sqrt(np.mean(d * d)))
     out = {"rms": rms, "max": float(np.abs(d).max()),
-           "psnr_db": float("inf") if rms == 0 else 20 * math.log10(peak / rms)}
+           "psnr_db": float("inf") if rms == 0 else 20 * math.log10(peak / rms),
+           "band_rms": None}
     if band is not None and np.any(band):
         db = d[np.asarray(band, bool)]
         out["band_rms"] = float(np.sqrt(np.mean(db * db)))
-    else:
-        out["band_rms"] = float("nan")
     return out
+
+
+def _band_text(value) -> str:
+    """An edge-band error as the table prints it: ``—`` where the scene has no depth edges."""
+    return "— (no edges)" if value is None else f"{value:.4f}"
 
 
 @dataclass
@@ -123,7 +132,8 @@ class Comparison:
     band: np.ndarray | None = None
 
     def table(self) -> str:
-        """A plain-text table of the metrics (one row per method)."""
+        """A plain-text table of the metrics (one row per method); the edge-band column reads
+        ``— (no edges)`` for a scene without depth edges."""
         rows = ["method       time (s)   RMS      max      PSNR (dB)  edge-band RMS"]
         for name in self.images:
             e = self.errors.get(name)
@@ -131,7 +141,7 @@ class Comparison:
                 rows.append(f"{name:<12} {self.seconds[name]:8.2f}   (no reference)")
             else:
                 rows.append(f"{name:<12} {self.seconds[name]:8.2f}   {e['rms']:.4f}   "
-                            f"{e['max']:.4f}   {e['psnr_db']:8.1f}   {e['band_rms']:.4f}")
+                            f"{e['max']:.4f}   {e['psnr_db']:8.1f}   {_band_text(e['band_rms'])}")
         return "\n".join(rows)
 
 
@@ -248,7 +258,7 @@ def figure(result: Comparison, path, *, encoding="srgb", title="", force=False, 
         e = result.errors.get(name)
         sub = f"{result.seconds.get(name, float('nan')):.2f} s"
         if e is not None:
-            sub += f"\nRMS {e['rms']:.4f}, edge {e['band_rms']:.4f}"
+            sub += f"\nRMS {e['rms']:.4f}, edge {_band_text(e['band_rms'])}"
         ax.set_title(f"{name}\n{sub}", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
