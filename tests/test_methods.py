@@ -167,9 +167,6 @@ def test_rokita_on_a_plane_is_its_n_pass_kernel_at_its_documented_distance_from_
     x = np.arange(k.shape[0]) - k.shape[0] // 2
     assert float((k.sum(axis=0) * x**2).sum()) == pytest.approx(DISC_PX**2 / 16, rel=1e-9)
     np.testing.assert_allclose(img, convolve_edge(TEXTURE[..., 0], k), rtol=0, atol=2e-6)
-    # The table of the module notes.
-    for d, l1 in ((1, 0.242), (2, 0.488), (4, 0.267), (8, 0.454), (16, 0.523), (32, 0.550)):
-        assert disc_distance(d) == pytest.approx(l1, abs=5e-4)
     # Young's inequality: |K_n ⊛ f − K_disc ⊛ f| ≤ ½·range(f)·Σ|K_n − K_disc| (kernel sums equal).
     disc = convolve_edge(TEXTURE[..., 0], LENS.kernel(-1.0, pixel_pitch_rad=PITCH))
     bound = 0.5 * float(np.ptp(TEXTURE)) * disc_distance(DISC_PX)
@@ -179,6 +176,43 @@ def test_rokita_on_a_plane_is_its_n_pass_kernel_at_its_documented_distance_from_
     # A fractional last pass makes up the variance between whole passes.
     n, a = passes_for(5.0)
     assert n * 0.5 + 2 * a == pytest.approx(25 / 16) and 0 < a < 0.25
+
+
+def test_rokita_kernels_tend_to_the_continuum_distance_between_a_gaussian_and_the_disc():
+    # The continuum limit, independently of vrr: a uniform disc of radius R (density 1/πR²)
+    # against the Gaussian of its second moment (σ = R/2: density 2·exp(−2ρ²)/πR², ρ = r/R).
+    # The Gaussian is above the disc for ρ < ρ₀ = √(ln 2 / 2) and beyond the rim, so
+    # L1 = 2·[(1 − e^(−2ρ₀²) − ρ₀²) + e^(−2)] = 1 − ln 2 + 2/e².
+    limit = 1.0 - math.log(2.0) + 2.0 * math.exp(-2.0)
+    rho = (np.arange(2_000_000) + 0.5) * (4.0 / 2_000_000)  # midpoint rule over 0 ≤ ρ < 4
+    gap = np.abs(2.0 * np.exp(-2.0 * rho**2) - (rho < 1.0))
+    assert float(np.sum(gap * 2.0 * rho) * (4.0 / 2_000_000)) == pytest.approx(limit, abs=1e-6)
+    assert limit == pytest.approx(0.578, abs=5e-4)  # the module notes' figure
+    # The n-pass kernel is the product of two binomial distributions, B(2n, ½) per axis (a
+    # circle of 16 px: n = 16²/8 = 32 passes, no fractional pass).
+    from scipy.stats import binom
+
+    n, a = passes_for(16.0)
+    assert (n, a) == (32, 0.0)
+    line = binom.pmf(np.arange(2 * n + 1), 2 * n, 0.5)
+    np.testing.assert_allclose(rokita_kernel(16.0), np.pad(np.outer(line, line), 1), rtol=0,
+                               atol=1e-15)
+    # Its distance to a disc rasterised here (64² points per pixel, nearest pixel: the raster
+    # misplaces area only along the rim, measured 3e-5 of L1).
+    sub, half = 64, n + 1
+    t = (np.arange(-(half + 0.5) * sub, (half + 0.5) * sub) + 0.5) / sub
+    inside = (t[None, :] ** 2 + t[:, None] ** 2 <= 8.0**2).astype(float)
+    raster = inside.reshape(2 * half + 1, sub, 2 * half + 1, sub).sum(axis=(1, 3))
+    raster /= raster.sum()
+    by_hand = float(np.abs(np.pad(np.outer(line, line), 1) - raster).sum())
+    assert disc_distance(16.0) == pytest.approx(by_hand, abs=2e-4)
+    # On the pixel grid the distance approaches the limit from below, the gap halving with
+    # each doubling of the circle (a 1/d effect of the pixels): Richardson's extrapolation of
+    # 16 and 32 px lands on the continuum value (measured 0.5773 against 0.5775).
+    dist = {d: disc_distance(float(d)) for d in (8, 16, 32)}
+    assert dist[8] < dist[16] < dist[32] < limit
+    assert 0.4 < (limit - dist[32]) / (limit - dist[16]) < 0.6
+    assert 2 * dist[32] - dist[16] == pytest.approx(limit, abs=2e-3)
 
 
 def test_shinya_on_a_plane_is_the_accumulation_over_its_slots():

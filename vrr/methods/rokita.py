@@ -25,11 +25,13 @@ How far from a uniform disc
     ==============  =====  =====  =====  =====  =====  =====  =====
 
     It tends to 0.578, the L1 distance between a uniform disc and the Gaussian of the same second
-    moment in the continuum (below 4 px the pixel grid shapes both kernels, and one fractional
-    pass is a poor disc). By Young's inequality an image blurred this way differs from the disc
-    blur by at most that fraction of its contrast; the RMS difference is far smaller (edges ramp
-    in more gradually, and mid-frequency texture keeps more contrast than under the disc, whose
-    transfer function has zeros and negative lobes).
+    moment in the continuum, ``1 − ln 2 + 2/e²`` (the Gaussian exceeds the disc inside
+    ``r/R = √(ln 2 / 2)`` and beyond the rim), the gap halving with each doubling of the circle
+    (below 4 px the pixel grid shapes both kernels, and one fractional pass is a poor disc). By
+    Young's inequality an image blurred this way differs from the disc blur by at most that
+    fraction of its contrast; the RMS difference is far smaller (edges ramp in more gradually,
+    and mid-frequency texture keeps more contrast than under the disc, whose transfer function
+    has zeros and negative lobes).
 
 Per-pixel blur, Rokita's layered way
     The defocus map is binned as in :mod:`vrr.methods.potmesil` (premultiplied planes ``w·c`` and
