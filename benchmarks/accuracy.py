@@ -27,19 +27,20 @@ on, patient view) and :func:`vrr.engine.composite.render_slices` — on the flat
 - wavelengths per channel: ``spectral`` (default: 31 wavelengths, 400–700 nm in 10 nm steps,
   weighted by :func:`vrr.color.srgb_channel_weights`), ``3`` (each channel's weight cut into 3
   strata of equal weight, each traced at its weighted-mean wavelength with weight 1/3), ``1``
-  (each channel monochromatic at its weighted-mean wavelength): ``simulate``'s
-  ``wavelengths_per_channel`` (:func:`vrr.color.channel_wavelengths`; the script carries the
-  same rule in :func:`spectral_nodes` for checkouts without it) handed to ``KernelBank``;
-- PSF precision: ``single`` (complex64 FFTs, the default) or ``double`` (set on the bank's
-  ``kw['precision']``; ``simulate`` has no option for it). Compositing is float32 always;
+  (each channel monochromatic at its weighted-mean wavelength): the nodes of ``simulate``'s
+  ``wavelengths_per_channel`` option (:func:`vrr.color.channel_wavelengths`, which
+  :func:`spectral_nodes` returns; it carries the same rule for older checkouts) handed to
+  ``KernelBank``;
+- PSF precision: ``single`` (complex64 FFTs, the default) or ``double``, set on the bank's
+  ``precision`` as ``simulate(quality=...)`` sets it from its preset (``simulate`` has no
+  separate precision option). Compositing is float32 always;
 - methods: the slicing engine's settings above, and each rendering function of
   ``vrr/methods/`` (``vrr.methods.<name>.<name>(scene, optics, ...)``, here potmesil, rokita,
   shinya) at its defaults with 1/8 D bins and 0.999 crops where it takes them, the eye given as
   :class:`vrr.optics.camera.EyeOptics`.
 
 The settings 1/8 D and 0.999 with 1, 3 and 31 wavelengths per channel are checked to reproduce
-``simulate()`` to float32 round-off (the 1 and 3 only where ``simulate`` has
-``wavelengths_per_channel``).
+``simulate()`` to float32 round-off (``simulate(wavelengths_per_channel=1 | 3 | 'spectral')``).
 
 Time: per scene, the cost a cold ``simulate()`` call pays — the PSF kernels of the slices the
 render asks for plus the compositing. Each slice kernel is computed once per (wavelength set,
@@ -237,7 +238,8 @@ class TimedBank:
         self.bank = KernelBank(eye, pupil_mm=PUPIL_MM, pixel_arcmin=pitch_arcmin,
                                 weights=weights, wavelengths_nm=wl, lca=True, keep_tilt=False,
                                 sce=False, max_memory_bytes=None, workers=WORKERS)
-        # The bank fixes complex64 FFTs (what simulate uses); the study also tries complex128.
+        # complex64 FFTs by default (what simulate and its presets use); the study also tries
+        # complex128, set on the bank as simulate(quality=...) sets a preset's precision.
         self.bank.precision = precision
         self.times: dict[float, float] = {}
         self.used: set[float] = set()

@@ -11,7 +11,8 @@ faster setting matched it on both mean PSNR and mean CIEDE2000. A preset fixes
   weight cut into m strata of equal weight, each traced at its weighted-mean wavelength
   (m = 1: the channel's centroid wavelength; ``simulate(wavelengths_per_channel=...)``);
 - ``precision``: the PSF FFT precision, ``'single'`` or ``'double'``
-  (:data:`vrr.optics.psf.PRECISIONS`; applied to the kernel bank).
+  (:data:`vrr.optics.psf.PRECISIONS`): ``simulate(quality=...)`` sets it on the eye's kernel
+  bank, the one setting ``simulate`` takes only through a preset.
 
 and carries the error the study measured for it against the ground-truth reference renderer
 (mean over its four layered scenes, on the sRGB-encoded image: PSNR, RMS error in the band within
@@ -28,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrr.errors import VrrInputError
-from vrr.optics.psf import PRECISIONS
 
 #: Values ``wavelengths_per_channel`` may take.
 WAVELENGTH_CHOICES = (1, 3, "spectral")
@@ -158,23 +158,6 @@ def describe(name) -> str:
         f"on the study's 128² scenes, where PSF kernels dominate",
         f"  floor: {FLOOR_NOTE}",
     ])
-
-
-def _check(p: Preset) -> None:
-    """Raise VrrInputError if a preset's settings are not valid (the tests call it)."""
-    if not (isinstance(p.step_d, float) and 0 < p.step_d <= 1):
-        raise VrrInputError(f"preset {p.name}: `step_d` must be in (0, 1] D; got {p.step_d!r}")
-    if not 0 < p.crop_energy <= 1:
-        raise VrrInputError(f"preset {p.name}: `crop_energy` must be in (0, 1]; got "
-                            f"{p.crop_energy!r}")
-    w = p.wavelengths_per_channel
-    if isinstance(w, bool) or not any(w == c and type(w) is type(c) for c in WAVELENGTH_CHOICES):
-        raise VrrInputError(f"preset {p.name}: `wavelengths_per_channel` must be one of "
-                            f"{', '.join(map(repr, WAVELENGTH_CHOICES))}; got "
-                            f"{p.wavelengths_per_channel!r}")
-    if p.precision not in PRECISIONS:
-        raise VrrInputError(f"preset {p.name}: `precision` must be one of "
-                            f"{', '.join(map(repr, PRECISIONS))}; got {p.precision!r}")
 
 
 __all__ = ["Preset", "PRESETS", "WAVELENGTH_CHOICES", "MEASURED_BY", "names", "preset",
