@@ -6,19 +6,23 @@ Usage::
     python benchmarks/methods.py --eye            # also a measured eye (isetbio_eye2, LCA, RGB)
     python benchmarks/methods.py --write-readme   # ... and rewrites the results block of
                                                   # benchmarks/README.md
-    python benchmarks/methods.py --quick          # smoke run: 128², one repeat, coarse reference
+    python benchmarks/methods.py --quick          # smoke run: 128², one repeat, same reference
 
 The scene (vrr.scenes.layers): a dark bar at 0.5 m, in focus, 32 px wide; in front of the lower half
 a tilted plane (coffee texture) receding from 0.7 m to 1.5 m; behind, the astronaut at 2 m. 20°
 field of view. The thin lens: 8 mm aperture focused at 0.5 m, uniform-disc IDF — circles of
 confusion of 6.6–15.5 px on the tilted plane and 17.4 px on the background.
 
-Each method gets the flattened RGB-D image (what a pinhole camera sees); the reference renderer
-(`vrr.methods.reference.thin_lens`, accumulation over 1024 lens points) gets the layers, so it sees
-what the bar hides. Errors: RMS over the frame and over the *edge band* (pixels within the largest
-circle's radius of a depth edge, a jump of more than 0.25 D between neighbours), in linear light
-(the scene's range is 0–1). Times: the fastest of ``--repeats`` runs, each with fresh optics (its
-kernels built inside the timing), wall clock on a shared machine.
+Each method gets the flattened RGB-D image (what a pinhole camera sees); the ground truth, the
+reference renderer (`vrr.methods.reference`, accumulation over :data:`TRUTH_PUPIL` = 1024 lens
+points, ``--quick`` too) gets the layers, so it sees what the bar hides. The table's *reference*
+row is the same renderer at :data:`ROW_PUPIL` = 256 lens points (its default), scored against
+that 1024-point truth: its error is the sampling noise of a 256-point reference (the two sample
+sets are different sunflower spirals). Errors: RMS over the frame and over the *edge band*
+(pixels within the largest circle's radius of a depth edge, a jump of more than 0.25 D between
+neighbours), in linear light (the scene's range is 0–1). Times: the fastest of ``--repeats``
+runs, each with fresh optics (its kernels built inside the timing), wall clock on a shared
+machine; "whole script" is the wall time from the script's start (imports included) to the end.
 """
 
 from __future__ import annotations
@@ -33,7 +37,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
+#: When the script started (before numpy and vrr are imported), for its whole wall time.
+SCRIPT_START = time.perf_counter()
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -55,6 +62,12 @@ HISTORICAL = {
 }
 
 EDGE_JUMP_D = 0.25
+
+#: Lens points of the ground truth every row is scored against (full and --quick runs alike).
+TRUTH_PUPIL = 1024
+
+#: Lens points of the table's "reference" row (the renderer at its default).
+ROW_PUPIL = 256
 
 
 def scene(n: int):
@@ -84,7 +97,7 @@ def run_case(label, make_optics, layered, *, repeats, ref_pupil, say):
     t_truth = time.perf_counter() - t
     rows = []
     for name, method in METHODS.items():
-        kw = {}
+        kw = {"n_pupil": ROW_PUPIL} if name == "reference" else {}
         src = layered if name == "reference" else flat
         best, img = math.inf, None
         for _ in range(repeats):
@@ -102,12 +115,13 @@ def run_case(label, make_optics, layered, *, repeats, ref_pupil, say):
     say("")
     say(f"{w}×{h} px, {flat.rgb.shape[2]} channels, pixel {flat.pixel_pitch_rad * 1e3:.4f} mrad; "
         f"{optics.describe().removeprefix('optics: ')}. Edge band: {band.mean():.1%} of the "
-        f"frame. Reference for the errors: {ref_pupil} lens points ({t_truth:.1f} s).")
+        f"frame. Errors against the reference renderer at {ref_pupil} lens points "
+        f"({t_truth:.1f} s); the reference row is the same renderer at {ROW_PUPIL} points.")
     say("")
     say("| method | time (s) | survey's figure | RMS | RMS, edge band | RMS, elsewhere |")
     say("|---|---:|---|---:|---:|---:|")
     for name, best, rms, rb, rr in rows:
-        extra = " (256 points)" if name == "reference" else ""
+        extra = f" ({ROW_PUPIL} points)" if name == "reference" else ""
         say(f"| {name}{extra} | {best:.2f} | {HISTORICAL[name]} | {rms:.4f} | {rb:.4f} | "
             f"{rr:.4f} |")
     say("")
@@ -123,9 +137,8 @@ def run(args):
 
     n = 128 if args.quick else 512
     repeats = 1 if args.quick else args.repeats
-    ref_pupil = 128 if args.quick else 1024
+    ref_pupil = TRUTH_PUPIL  # --quick too: the truth must be finer than the row it scores
     layered = scene(n)
-    t0 = time.perf_counter()
     say("#### Machine")
     say("")
     say(f"- cpu: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs; "
@@ -139,7 +152,8 @@ def run(args):
         run_case("Measured eye (isetbio_eye2), 6 mm pupil, fixating 0.5 m, LCA, sRGB",
                  lambda: EyeOptics(eye, pupil_mm=6.0, focus_m=0.5), layered,
                  repeats=repeats, ref_pupil=ref_pupil, say=say)
-    say(f"Whole script {time.perf_counter() - t0:.0f} s; load average at the end (1, 5, 15 min): "
+    say(f"Whole script {time.perf_counter() - SCRIPT_START:.1f} s (wall time from its start, "
+        "imports included); load average at the end (1, 5, 15 min): "
         + ", ".join(f"{x:.2f}" for x in os.getloadavg()) + ".")
     return lines
 
@@ -166,7 +180,8 @@ def write_readme(lines, argv):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: 128², one repeat")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: 128², one repeat (the same 1024-point reference)")
     ap.add_argument("--eye", action="store_true", help="also a measured eye (slower)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per method (fastest reported)")
     ap.add_argument("--write-readme", action="store_true",
