@@ -1,13 +1,24 @@
 """Comparison helpers and the `vrr compare` command."""
 
+import sys
+import types
+from unittest.mock import MagicMock
+
 import numpy as np
 import pytest
 
 from vrr.cli.main import main
 from vrr.errors import VrrInputError
-from vrr.methods.compare import compare, edge_band, errors, vergence_edge_band
+from vrr.methods.compare import (
+    Comparison,
+    compare,
+    edge_band,
+    errors,
+    figure,
+    vergence_edge_band,
+)
 from vrr.optics.camera import ThinLens
-from vrr.scenes.layers import bar, layered_scene, plane
+from vrr.scenes.layers import bar, layered_scene, plane, tilted_plane
 
 
 def test_edge_band_marks_depth_edges_only():
@@ -88,6 +99,24 @@ def test_errors():
     assert errors(a, a)["psnr_db"] == float("inf")
 
 
+def test_without_depth_edges_the_edge_band_error_is_none_and_printed_as_a_dash(tmp_path):
+    a = np.zeros((4, 4, 3))
+    b = np.full((4, 4, 3), 0.1)
+    assert errors(b, a)["band_rms"] is None  # no band given
+    assert errors(b, a, band=np.zeros((4, 4), bool))["band_rms"] is None  # an empty band
+    # A tilted plane, 1 m to 2 m over 32 columns: 0.016 D between neighbours, no depth edge.
+    rgb = np.random.default_rng(1).uniform(0.2, 0.9, (32, 32, 3)).astype(np.float32)
+    scene = layered_scene([tilted_plane(rgb, depth_first_m=1.0, depth_last_m=2.0)], fov_deg=4.0)
+    r = compare(scene, ThinLens(4.0, 1.5), methods=("rokita",), n_pupil=16)
+    assert not r.band.any() and r.errors["rokita"]["band_rms"] is None
+    assert r.errors["rokita"]["rms"] > 0
+    row = r.table().splitlines()[1]
+    assert row.startswith("rokita") and row.endswith("— (no edges)") and "nan" not in row
+    pytest.importorskip("matplotlib.pyplot")
+    figure(r, tmp_path / "fig.png")  # the panel titles take the missing band too
+    assert (tmp_path / "fig.png").stat().st_size > 0
+
+
 def test_compare_on_the_survey_figure_4_scene():
     n = 48
     rgb = np.random.default_rng(0).uniform(0.2, 0.9, (n, n, 3)).astype(np.float32)
@@ -111,3 +140,47 @@ def test_cli_compare_writes_a_figure(tmp_path, capsys):
                  "--aperture-mm", "6", "--focus-m", "2.5", "--methods", "slices,magic",
                  "--out", str(tmp_path / "x.png")])
     assert code == 2 and "--methods" in capsys.readouterr()[1]
+
+
+def _tiny_comparison():
+    r = Comparison()
+    r.images["slices"] = np.full((4, 4, 3), 0.5, np.float32)
+    r.seconds["slices"] = 0.1
+    return r
+
+
+def _stand_in_without_pyplot():
+    m = types.ModuleType("matplotlib")  # a module, even versioned, but no pyplot below it
+    m.__version__ = "3.9.0"
+    m.use = lambda *args, **kwargs: None
+    return m
+
+
+@pytest.mark.parametrize("hidden", ["absent", "stand-in module", "colour-science mock"])
+def test_a_figure_without_a_real_matplotlib_says_how_to_install_it(hidden, monkeypatch, tmp_path):
+    # absent: None in sys.modules makes `import matplotlib` raise ImportError. colour-science,
+    # when matplotlib is missing, puts MagicMocks there instead, which import without error; a
+    # figure drawn with them died later in "not enough values to unpack".
+    if hidden == "absent":
+        main_module, pyplot_module = None, None
+    elif hidden == "stand-in module":
+        main_module, pyplot_module = _stand_in_without_pyplot(), None
+    else:
+        main_module, pyplot_module = MagicMock(), MagicMock()
+    monkeypatch.setitem(sys.modules, "matplotlib", main_module)
+    if pyplot_module is None and hidden != "absent":
+        monkeypatch.delitem(sys.modules, "matplotlib.pyplot", raising=False)
+    else:
+        monkeypatch.setitem(sys.modules, "matplotlib.pyplot", pyplot_module)
+    out = tmp_path / "fig.png"
+    with pytest.raises(VrrInputError) as info:
+        figure(_tiny_comparison(), out)
+    assert str(info.value) == 'figures need matplotlib: pip install "vrr[figures]"'
+    assert not out.exists()
+
+
+def test_a_figure_with_matplotlib_is_a_png(tmp_path):
+    pytest.importorskip("matplotlib.pyplot")
+    out = tmp_path / "fig.png"
+    figure(_tiny_comparison(), out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

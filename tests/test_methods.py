@@ -15,6 +15,7 @@ from vrr.optics.camera import IDFS, ThinLens, disc_kernel, gaussian_kernel
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
 from vrr.scenes import layers as L
+from vrr.scenes.scene import scene_from_arrays
 
 EYE = Eye.from_file("wavefronts/isetbio_eye2.csv")  # 6 mm, 550 nm, with higher orders
 
@@ -165,9 +166,6 @@ def test_rokita_on_a_plane_is_its_n_pass_kernel_at_its_documented_distance_from_
     x = np.arange(k.shape[0]) - k.shape[0] // 2
     assert float((k.sum(axis=0) * x**2).sum()) == pytest.approx(DISC_PX**2 / 16, rel=1e-9)
     np.testing.assert_allclose(img, convolve_edge(TEXTURE[..., 0], k), rtol=0, atol=2e-6)
-    # The table of the module notes.
-    for d, l1 in ((1, 0.242), (2, 0.488), (4, 0.267), (8, 0.454), (16, 0.523), (32, 0.550)):
-        assert disc_distance(d) == pytest.approx(l1, abs=5e-4)
     # Young's inequality: |K_n ⊛ f − K_disc ⊛ f| ≤ ½·range(f)·Σ|K_n − K_disc| (kernel sums equal).
     disc = convolve_edge(TEXTURE[..., 0], LENS.kernel(-1.0, pixel_pitch_rad=PITCH))
     bound = 0.5 * float(np.ptp(TEXTURE)) * disc_distance(DISC_PX)
@@ -177,6 +175,43 @@ def test_rokita_on_a_plane_is_its_n_pass_kernel_at_its_documented_distance_from_
     # A fractional last pass makes up the variance between whole passes.
     n, a = passes_for(5.0)
     assert n * 0.5 + 2 * a == pytest.approx(25 / 16) and 0 < a < 0.25
+
+
+def test_rokita_kernels_tend_to_the_continuum_distance_between_a_gaussian_and_the_disc():
+    # The continuum limit, independently of vrr: a uniform disc of radius R (density 1/πR²)
+    # against the Gaussian of its second moment (σ = R/2: density 2·exp(−2ρ²)/πR², ρ = r/R).
+    # The Gaussian is above the disc for ρ < ρ₀ = √(ln 2 / 2) and beyond the rim, so
+    # L1 = 2·[(1 − e^(−2ρ₀²) − ρ₀²) + e^(−2)] = 1 − ln 2 + 2/e².
+    limit = 1.0 - math.log(2.0) + 2.0 * math.exp(-2.0)
+    rho = (np.arange(2_000_000) + 0.5) * (4.0 / 2_000_000)  # midpoint rule over 0 ≤ ρ < 4
+    gap = np.abs(2.0 * np.exp(-2.0 * rho**2) - (rho < 1.0))
+    assert float(np.sum(gap * 2.0 * rho) * (4.0 / 2_000_000)) == pytest.approx(limit, abs=1e-6)
+    assert limit == pytest.approx(0.578, abs=5e-4)  # the module notes' figure
+    # The n-pass kernel is the product of two binomial distributions, B(2n, ½) per axis (a
+    # circle of 16 px: n = 16²/8 = 32 passes, no fractional pass).
+    from scipy.stats import binom
+
+    n, a = passes_for(16.0)
+    assert (n, a) == (32, 0.0)
+    line = binom.pmf(np.arange(2 * n + 1), 2 * n, 0.5)
+    np.testing.assert_allclose(rokita_kernel(16.0), np.pad(np.outer(line, line), 1), rtol=0,
+                               atol=1e-15)
+    # Its distance to a disc rasterised here (64² points per pixel, nearest pixel: the raster
+    # misplaces area only along the rim, measured 3e-5 of L1).
+    sub, half = 64, n + 1
+    t = (np.arange(-(half + 0.5) * sub, (half + 0.5) * sub) + 0.5) / sub
+    inside = (t[None, :] ** 2 + t[:, None] ** 2 <= 8.0**2).astype(float)
+    raster = inside.reshape(2 * half + 1, sub, 2 * half + 1, sub).sum(axis=(1, 3))
+    raster /= raster.sum()
+    by_hand = float(np.abs(np.pad(np.outer(line, line), 1) - raster).sum())
+    assert disc_distance(16.0) == pytest.approx(by_hand, abs=2e-4)
+    # On the pixel grid the distance approaches the limit from below, the gap halving with
+    # each doubling of the circle (a 1/d effect of the pixels): Richardson's extrapolation of
+    # 16 and 32 px lands on the continuum value (measured 0.5773 against 0.5775).
+    dist = {d: disc_distance(float(d)) for d in (8, 16, 32)}
+    assert dist[8] < dist[16] < dist[32] < limit
+    assert 0.4 < (limit - dist[32]) / (limit - dist[16]) < 0.6
+    assert 2 * dist[32] - dist[16] == pytest.approx(limit, abs=2e-3)
 
 
 def test_shinya_on_a_plane_is_the_accumulation_over_its_slots():
@@ -209,6 +244,70 @@ def test_shinya_with_a_measured_eye_traces_the_reference_renderers_rays():
     mirrored = render_reference(scene, EYE.mirrored(), pupil_mm=5.0, accommodation_d=0.0,
                                 n_pupil=32)
     assert np.abs(mirrored - img).max() > 0.05  # the orientation of the eye's blur shows
+
+
+MYOPE = Eye.from_file("wavefronts/case_myope_-3D.csv")  # best focus −2.86 D at 4 mm, 550 nm
+
+
+def _point_on_a_plane(depth_m, n=96, pitch=0.6e-3):
+    rgb = np.zeros((n, n, 1), np.float32)
+    rgb[n // 2, n // 2] = 1.0
+    return scene_from_arrays(rgb, np.full((n, n), depth_m), pixel_pitch_rad=pitch)
+
+
+def _rms_radius_px(img):
+    """√(E[r²]) of an image's energy about its centroid, pixels."""
+    i = img[..., 0].astype(np.float64)
+    i = i / i.sum()
+    y, x = np.indices(i.shape)
+    cy, cx = (i * y).sum(), (i * x).sum()
+    return float(np.sqrt((i * ((y - cy) ** 2 + (x - cx) ** 2)).sum()))
+
+
+def test_every_method_blurs_a_myope_by_its_own_refraction_as_the_slices_do():
+    # The −3 D myope at 4 mm fixating 3 m: A = clamp(−2.86 + 0.33, 0, …) = 0, so a plane at 3 m
+    # has ΔD = A − 1/z = −0.33 D, and its effective defocus, ΔD less the eye's best focus, is
+    # +2.53 D of myopic blur: a disc 4 mm × 2.53 D = 10.1 mrad = 16.8 px across, RMS radius
+    # d/(2√2) = 5.95 px. The slices' PSF (the full coefficients) has it; so must the per-pixel
+    # methods. Before the eye's refraction entered blur_diameter_rad, Rokita's circle was
+    # 4 mm × 0.33 D (RMS radius 0.80 px: nearly sharp).
+    optics = EyeOptics(MYOPE, pupil_mm=4.0, focus_m=3.0, monochromatic_nm=550.0)
+    best_focus = optics.state.best_focus_d
+    assert optics.accommodation_d == 0.0 and best_focus == pytest.approx(-2.86, abs=0.01)
+    pitch = 0.6e-3
+    radius = {name: _rms_radius_px(METHODS[name](_point_on_a_plane(3.0), optics))
+              for name in ("slices", "potmesil", "rokita", "shinya")}
+    disc_px = 4e-3 * (-1 / 3 - best_focus) / pitch
+    assert radius["rokita"] == pytest.approx(disc_px / (2 * math.sqrt(2)), rel=0.01)
+    # Measured: slices 5.79, potmesil 5.79 (the same kernels), rokita 5.95, shinya 5.83 px. The
+    # eye's PSF is not the defocus disc: its higher-order aberrations and diffraction widen it,
+    # the 0.999 energy crop of its kernels narrows it (net −2.7 % here); Shinya samples the pupil
+    # with 48 rays. 10 % holds all that and refuses the old, 7× too small, circle.
+    for name in ("potmesil", "rokita", "shinya"):
+        assert radius[name] == pytest.approx(radius["slices"], rel=0.10), (name, radius)
+    # At the eye's far point (1/2.86 D = 0.35 m) the effective defocus is 0: every method is
+    # sharp (slices: the higher-order aberrations' 0.79 px; Rokita with pupil·|ΔD| had 6.7 px).
+    far = _point_on_a_plane(-1.0 / best_focus)
+    for name in ("slices", "rokita"):
+        assert _rms_radius_px(METHODS[name](far, optics)) < 1.0, name
+    # The same eye with its accommodation given has the same blur (its best focus searched).
+    given = EyeOptics(MYOPE, pupil_mm=4.0, accommodation_d=0.0, monochromatic_nm=550.0)
+    assert given.state.best_focus_d is None
+    np.testing.assert_allclose(given.blur_diameter_rad([-1 / 3, 0.0]),
+                               optics.blur_diameter_rad([-1 / 3, 0.0]), rtol=1e-12)
+    assert given.best_focus_d == best_focus
+
+
+def test_an_aberration_free_eye_blurs_as_the_thin_lens_of_its_pupil():
+    # No refraction of its own: the circle stays pupil·|ΔD|, and Rokita through the eye is
+    # Rokita through the thin lens focused where the eye accommodates (1/3 m⁻¹ = A), in the same
+    # bins (a thin lens's default bins follow its circle's growth; an eye's are 1/8 D).
+    eye = EyeOptics(pupil_mm=4.0, focus_m=3.0)
+    d = np.array([-2.0, -1 / 3, 0.0, 1.5])
+    np.testing.assert_allclose(eye.blur_diameter_rad(d), 4e-3 * np.abs(d), rtol=0, atol=1e-15)
+    scene = L.layered_scene([L.plane(TEXTURE, depth_m=0.5)], pixel_pitch_rad=PITCH).flatten()
+    np.testing.assert_array_equal(rokita(scene, eye, step_d=0.125),
+                                  rokita(scene, ThinLens(4.0, 3.0), step_d=0.125))
 
 
 @pytest.mark.parametrize("method", list(METHODS))

@@ -8,8 +8,9 @@ variance n/2 per axis; the number of passes is chosen from the blur size so that
 the circle of confusion's second moment: a uniform disc d pixels across has ``σ² = d²/16`` per
 axis, so ``n = ⌊d²/8⌋`` passes and one last pass ``[a, 1 − 2a, a]`` (separable, variance 2a,
 a ∈ [0, ¼)) makes up the remainder exactly (:func:`passes_for`). The diameter is the optics'
-:meth:`~vrr.optics.camera.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD|, its aberrations and
-chromatic blur not counted — Rokita's blur is isotropic and shape-free by construction).
+:meth:`~vrr.optics.camera.Optics.blur_diameter_rad` (for an eye: pupil·|ΔD − best focus|, the
+scene's defocus plus the eye's own refraction, as its PSFs have it; its higher-order aberrations
+and chromatic blur not counted — Rokita's blur is isotropic and shape-free by construction).
 
 How far from a uniform disc
     By the central limit theorem the n-pass kernel tends to a Gaussian of σ = d/4, not to the
@@ -24,11 +25,13 @@ How far from a uniform disc
     ==============  =====  =====  =====  =====  =====  =====  =====
 
     It tends to 0.578, the L1 distance between a uniform disc and the Gaussian of the same second
-    moment in the continuum (below 4 px the pixel grid shapes both kernels, and one fractional
-    pass is a poor disc). By Young's inequality an image blurred this way differs from the disc
-    blur by at most that fraction of its contrast; the RMS difference is far smaller (edges ramp
-    in more gradually, and mid-frequency texture keeps more contrast than under the disc, whose
-    transfer function has zeros and negative lobes).
+    moment in the continuum, ``1 − ln 2 + 2/e²`` (the Gaussian exceeds the disc inside
+    ``r/R = √(ln 2 / 2)`` and beyond the rim), the gap halving with each doubling of the circle
+    (below 4 px the pixel grid shapes both kernels, and one fractional pass is a poor disc). By
+    Young's inequality an image blurred this way differs from the disc blur by at most that
+    fraction of its contrast; the RMS difference is far smaller (edges ramp in more gradually,
+    and mid-frequency texture keeps more contrast than under the disc, whose transfer function
+    has zeros and negative lobes).
 
 Per-pixel blur, Rokita's layered way
     The defocus map is binned as in :mod:`vrr.methods.potmesil` (premultiplied planes ``w·c`` and
