@@ -18,7 +18,7 @@ the same spread as the reference's own error: its PSNR, max and edge error are r
 *reference noise*, and differences below it mean nothing.
 
 Fast path: exactly what :func:`vrr.methods.slices.simulate` does —
-:class:`vrr.methods.slices.KernelBank` kernels (pixel-integrated diffraction PSFs of the eye, LCA
+:class:`vrr.optics.psf.KernelBank` kernels (pixel-integrated diffraction PSFs of the eye, LCA
 on, patient view) and :func:`vrr.engine.composite.render_slices` — on the flattened RGB-D scene
 (``LayeredScene.flatten()``), with each setting changed:
 
@@ -34,10 +34,9 @@ on, patient view) and :func:`vrr.engine.composite.render_slices` — on the flat
 - PSF precision: ``single`` (complex64 FFTs, the default) or ``double``, set on the bank's
   ``precision`` as ``simulate(quality=...)`` sets it from its preset (``simulate`` has no
   separate precision option). Compositing is float32 always;
-- methods: the slicing engine's settings above, and each rendering function of
-  ``vrr/methods/`` (``vrr.methods.<name>.<name>(scene, optics, ...)``, here potmesil, rokita,
-  shinya) at its defaults with 1/8 D bins and 0.999 crops where it takes them, the eye given as
-  :class:`vrr.optics.camera.EyeOptics`.
+- methods: the slicing engine's settings above, and each other image method of
+  ``vrr.methods.METHODS`` (potmesil, rokita, shinya) at its defaults with 1/8 D bins and 0.999
+  crops where it takes them, the eye given as :class:`vrr.optics.eye_optics.EyeOptics`.
 
 The settings 1/8 D and 0.999 with 1, 3 and 31 wavelengths per channel are checked to reproduce
 ``simulate()`` to float32 round-off (``simulate(wavelengths_per_channel=1 | 3 | 'spectral')``).
@@ -86,7 +85,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.util
 import math
 import os
 import platform
@@ -412,26 +410,11 @@ def machine() -> dict:
 
 
 def other_methods() -> dict:
-    """The rendering functions of ``vrr.methods`` (module ``m`` defining ``m()``), or the error
-    that stopped one from importing."""
-    if importlib.util.find_spec("vrr.methods") is None:
-        return {}
-    import pkgutil
+    """The image-based methods of ``vrr.methods.METHODS`` besides the slices (studied through
+    their settings above) and the reference (the ground truth itself)."""
+    from vrr.methods import METHODS
 
-    import vrr.methods as package
-    found = {}
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name.startswith("_"):
-            continue
-        try:
-            module = importlib.import_module(f"vrr.methods.{info.name}")
-        except Exception as exc:  # work in progress elsewhere: report, do not stop the study
-            found[info.name] = exc
-            continue
-        fn = getattr(module, info.name, None)
-        if callable(fn):
-            found[info.name] = fn
-    return found
+    return {name: fn for name, fn in METHODS.items() if name not in ("slices", "reference")}
 
 
 def run_method(fn, study, eye, flat, ref, band, ref_lab) -> dict:
