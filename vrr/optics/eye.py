@@ -204,15 +204,6 @@ class Eye:
         c[3:6] = 0.0
         return replace(self, coefficients_um=c)
 
-    def with_defocus(self, defocus_d) -> Eye:
-        """The eye with ΔD (D, positive = myopic) added to its defocus at the measured pupil."""
-        if self.is_aberration_free and math.isinf(self.pupil_mm):
-            raise VrrInputError("an aberration-free eye has no measured pupil; rescale it first")
-        c = np.zeros(max(5, self.coefficients_um.size))
-        c[: self.coefficients_um.size] = self.coefficients_um
-        c[4] += defocus_coefficient_um(defocus_d, self.pupil_mm)
-        return replace(self, coefficients_um=c)
-
     def coefficients_for(self, pupil_mm, *, wavelength_nm=None, defocus_d=0.0, lca=True,
                          keep_tilt=False) -> np.ndarray:
         """Coefficients (µm) over ``pupil_mm`` that form the image at ``wavelength_nm``.
