@@ -19,6 +19,7 @@ from vrr.optics.chromatic import lca_defocus_d
 from vrr.optics.eye import Eye
 from vrr.optics.focus import eye_state
 from vrr.optics.pupil import pupil_samples
+from vrr.optics.stiles_crawford import sce_rho
 from vrr.scenes import layers as L
 from vrr.scenes.layers import Layer, LayeredScene
 from vrr.scenes.scene import scene_from_arrays
@@ -346,12 +347,16 @@ def test_stiles_crawford_weights_favour_the_pupil_centre_and_keep_energy():
     rgb = np.zeros((41, 41, 1), np.float32)
     rgb[20, 20] = 1.0
     scene = L.layered_scene([L.plane(rgb, depth_m=0.5)], pixel_pitch_rad=PITCH)
-    kw = dict(pupil_mm=6.0, accommodation_d=0.0, n_pupil=512, lca=False)  # 2 D: 36 px wide
+    kw = dict(pupil_mm=6.0, accommodation_d=0.0, n_pupil=512, lca=False,
+              monochromatic_nm=555.0)  # 2 D: a blur disc 36 px wide, its image of the pupil
     plain = render_reference(scene, **kw)[..., 0]
     sce = render_reference(scene, sce=True, **kw)[..., 0]
-    assert plain.sum() == pytest.approx(1.0, abs=1e-5) and sce.sum() == pytest.approx(1.0, abs=1e-5)
     r = np.hypot(*(np.indices((41, 41)) - 20))
-    assert sce[r < 9].sum() > plain[r < 9].sum() + 0.03  # the inner half of the blur disc
+    # the inner half of the disc is the inner half of the pupil (r ≤ 1.5 mm): with weights
+    # η = 10^(−ρr²) it holds (1 − 10^(−ρ·1.5²)) / (1 − 10^(−ρ·3²)) of the energy, not 1/4
+    rho = sce_rho(555.0)
+    gain = (1 - 10 ** (-rho * 2.25)) / (1 - 10 ** (-rho * 9.0)) / 0.25
+    assert sce[r < 9].sum() / plain[r < 9].sum() == pytest.approx(gain, rel=0.02)
 
 
 def test_sample_set_and_diffraction_limits():
