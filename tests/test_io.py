@@ -174,7 +174,8 @@ def test_no_temporary_file_left_when_writing_fails(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(vio, "_write_oiio", broken)
-    with pytest.raises(OSError, match="disk full"):
+    # a full disk is the user's to fix: a VrrInputError naming the file (exit 2 on the CLI)
+    with pytest.raises(VrrInputError, match=r"a\.exr: writing failed \(disk full\)"):
         vio.write_image(tmp_path / "a.exr", np.zeros((2, 2, 3)))
     assert _ls(tmp_path) == []
 

@@ -1,0 +1,102 @@
+"""A user's mistakes on the command line: one line on stderr naming the file or flag, exit 2.
+
+Never a traceback, an "internal error" (exit 1), a hang or a partial file left behind. Each test
+is a mistake an audit found, on a tiny scene so that it is cheap.
+"""
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+from vrr.cli import main
+from vrr.scenes.io import write_exr_rgbz
+
+#: A cheap aberration-free render: one wavelength, 2° over 16 px.
+CHEAP = ["--monochromatic-nm", "555", "--quiet"]
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def refused(capsys, *argv):
+    """Run ``vrr argv`` and return its one-line error (asserting exit 2, one line, no trace)."""
+    code, _, err = run(capsys, *argv)
+    assert code == 2, err
+    assert err.startswith("vrr: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and "internal error" not in err
+    return err
+
+
+@pytest.fixture
+def exr(tmp_path):
+    """A 16×12 EXR scene, 1–4 m across, 2° wide: ``exr(depth=…, rgb=…)`` writes another."""
+
+    def make(depth=None, rgb=None, name="scene.exr"):
+        rng = np.random.default_rng(0)
+        rgb = rng.uniform(0.1, 0.9, (12, 16, 3)) if rgb is None else rgb
+        depth = np.broadcast_to(np.linspace(1, 4, 16), (12, 16)) if depth is None else depth
+        return write_exr_rgbz(tmp_path / name, np.asarray(rgb, np.float32),
+                              np.asarray(depth, np.float32), fov_deg=2.0)
+
+    return make
+
+
+def simulate_args(scene, out, *extra):
+    return ["simulate", "--scene", scene, "--out", out, *CHEAP, *extra]
+
+
+# --- 1. values no eye or scene can have --------------------------------------------------------
+
+def test_an_output_folder_that_cannot_be_written(exr, tmp_path, capsys):
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        out = folder / "o.png"
+        if os.access(folder, os.W_OK):  # root writes anywhere: a folder no one can write in
+            out = "/proc/vrr-misuse-test.png"
+        err = refused(capsys, *simulate_args(exr(), out, "--pupil-mm", "3", "--focus-m", "2"))
+        assert str(out) in err
+        assert os.listdir(folder) == []
+    finally:
+        folder.chmod(0o700)
+
+
+def test_an_output_whose_parent_is_a_file(exr, tmp_path, capsys):
+    scene = exr()
+    err = refused(capsys, *simulate_args(scene, scene / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2"))
+    assert "not a folder" in err
+
+
+# --- 4. interrupted and killed writes ----------------------------------------------------------
+
+def test_stale_temporary_files_of_killed_runs_are_removed(tmp_path, capsys):
+    stale = tmp_path / ".p.vrr-tmp-abcd1234.npy"
+    fresh = tmp_path / ".q.vrr-tmp-efgh5678.npy"  # another run's, being written now
+    other = tmp_path / ".p.notvrr.npy"
+    for f in (stale, fresh, other):
+        f.write_bytes(b"partial")
+    an_hour_ago = time.time() - 3600
+    os.utime(stale, (an_hour_ago, an_hour_ago))
+    os.utime(other, (an_hour_ago, an_hour_ago))
+    code, _, err = run(capsys, "psf", "--pupil-mm", "3", "--wavelength-nm", "555",
+                       "--pixel-arcmin", "1", "--size", "41", "--out", tmp_path / "p.npy")
+    assert code == 0, err
+    assert sorted(os.listdir(tmp_path)) == sorted([fresh.name, other.name, "p.npy"])
+
+
+def test_a_dangling_symlink_at_the_output_needs_force(tmp_path, capsys):
+    out = tmp_path / "p.npy"
+    out.symlink_to(tmp_path / "nowhere.npy")
+    argv = ["psf", "--pupil-mm", "3", "--wavelength-nm", "555", "--pixel-arcmin", "1",
+            "--size", "41", "--out", out]
+    assert "--force" in refused(capsys, *argv)
+    assert out.is_symlink()
+    assert run(capsys, *argv, "--force")[0] == 0
+    assert not out.is_symlink() and np.load(out).shape == (41, 41)
