@@ -5,13 +5,15 @@ is a mistake an audit found, on a tiny scene so that it is cheap.
 """
 
 import os
+import struct
 import time
+import zlib
 
 import numpy as np
 import pytest
 
 from vrr.cli import main
-from vrr.scenes.io import write_exr_rgbz
+from vrr.scenes.io import write_exr_rgbz, write_image
 
 #: A cheap aberration-free render: one wavelength, 2° over 16 px.
 CHEAP = ["--monochromatic-nm", "555", "--quiet"]
@@ -72,6 +74,38 @@ def test_an_output_whose_parent_is_a_file(exr, tmp_path, capsys):
     err = refused(capsys, *simulate_args(scene, scene / "o.png", "--pupil-mm", "3",
                                          "--focus-m", "2"))
     assert "not a folder" in err
+
+
+# --- 3. one line, whatever the libraries say ---------------------------------------------------
+
+def _png_chunk(kind, data):
+    body = kind + data
+    return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body) & 0xFFFFFFFF)
+
+
+def _broken_images(tmp_path):
+    huge = tmp_path / "huge.png"  # declares 100000×100000
+    header = struct.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0)
+    huge.write_bytes(b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", header)
+                     + _png_chunk(b"IDAT", zlib.compress(b"\0" * 100)) + _png_chunk(b"IEND", b""))
+    rng = np.random.default_rng(1)
+    paths = [huge]
+    for name in ("cut.png", "cut.tif"):
+        whole = write_image(tmp_path / ("whole" + name[3:]), rng.uniform(0, 1, (64, 64, 3)))
+        data = whole.read_bytes()
+        (tmp_path / name).write_bytes(data[:len(data) // 2])
+        paths.append(tmp_path / name)
+    return paths
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["100000x100000.png", "cut.png", "cut.tif"])
+def test_broken_images_give_one_line_even_from_libpng(tmp_path, capfd, which):
+    path = _broken_images(tmp_path)[which]
+    code = main(["simulate", "--scene", str(path), "--fov-deg", "40", "--pupil-mm", "3",
+                 "--focus-m", "2", "--quiet", "--out", str(tmp_path / "o.png")])
+    _, err = capfd.readouterr()  # file-descriptor level: what libpng prints itself included
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("vrr: error: ") and path.name in err, err
 
 
 # --- 4. interrupted and killed writes ----------------------------------------------------------

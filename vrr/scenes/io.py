@@ -25,6 +25,10 @@ horizontal field of view in degrees; :func:`write_exr_rgbz` writes it and
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -68,15 +72,71 @@ def _encoding_of(colorspace: str, integer: bool) -> str:
     return "srgb" if integer else "linear"
 
 
+def _one_line(text) -> str:
+    """A library's message on one line (OpenImageIO and libpng embed newlines)."""
+    return " ".join(str(text).split())
+
+
+class _Printed:
+    """What C libraries printed on the process's stderr while :func:`_caught_stderr` ran."""
+
+    text = ""
+
+
+@contextmanager
+def _caught_stderr():
+    """Catch what C libraries (libpng: "libpng error: …") print straight onto file descriptor 2
+    while OpenImageIO reads, so that a failure is told in vrr's one line. Yields a
+    :class:`_Printed` whose ``text`` holds it afterwards; the caller puts it in its message, or
+    gives it back to stderr (:func:`_give_back`). Python's own stderr is flushed first; another
+    thread's output during the read is caught too, and given back with the rest."""
+    printed = _Printed()
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no file descriptor 2 (an embedding host): nothing to catch
+        yield printed
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield printed
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            printed.text = sink.read().decode("utf-8", "replace")
+
+
+def _give_back(printed: _Printed) -> None:
+    """Write what :func:`_caught_stderr` caught to stderr after all (a read that succeeded)."""
+    if printed.text:
+        try:
+            os.write(2, printed.text.encode("utf-8", "replace"))
+        except OSError:
+            pass
+
+
+def _reason(err: str, printed: _Printed) -> str:
+    """OpenImageIO's error and what libpng printed, on one line, each said once."""
+    extra = _one_line(printed.text)
+    err = _one_line(err) or "unknown error"
+    for prefix in ("libpng error: ",):
+        extra = extra.replace(prefix, "")
+    return err if not extra or extra in err else f"{err}; {extra}"
+
+
 def _open_input(path: Path):
     config = oiio.ImageSpec()
     # PFM stores rows bottom to top; OpenImageIO 3.2 only turns them the right way up when asked.
     config.attribute("pnm:pfmflip", 1)
-    inp = oiio.ImageInput.open(str(path), config)
+    with _caught_stderr() as printed:
+        inp = oiio.ImageInput.open(str(path), config)
+        err = oiio.geterror() if inp is None else ""
     if inp is None:
-        err = oiio.geterror() or "unknown error"
-        raise VrrInputError(
-            f"{path}: cannot read this image ({err}); use an EXR, PNG, JPEG or TIFF file")
+        raise VrrInputError(f"{path}: cannot read this image ({_reason(err, printed)}); use an "
+                            "EXR, PNG, JPEG or TIFF file")
+    _give_back(printed)
     return inp
 
 
@@ -126,14 +186,16 @@ def read_image(path, *, integer_counts: bool = False) -> tuple[np.ndarray, list[
                                 f"{spec.nchannels} channels); give a non-empty image")
         formats = list(spec.channelformats) or [spec.format] * spec.nchannels
         integer = all(t.basetype in _INTEGER_BASETYPES for t in formats)
-        if integer and integer_counts:
-            pixels = inp.read_image(format=spec.format)  # the stored integers
-        else:
-            pixels = inp.read_image(format="float")
+        with _caught_stderr() as printed:
+            if integer and integer_counts:
+                pixels = inp.read_image(format=spec.format)  # the stored integers
+            else:
+                pixels = inp.read_image(format="float")
+            err = inp.geterror() if pixels is None else ""
         if pixels is None:
-            err = inp.geterror() or "unknown error"
-            raise VrrInputError(f"{path}: cannot read the pixels ({err}); the file may be "
-                                "truncated or corrupt")
+            raise VrrInputError(f"{path}: cannot read the pixels ({_reason(err, printed)}); the "
+                                "file may be truncated or corrupt")
+        _give_back(printed)
         attributes = {p.name: p.value for p in spec.extra_attribs}
         colorspace = spec.get_string_attribute("oiio:ColorSpace", "")
         subimages = int(spec.get_int_attribute("oiio:subimages", 1))
@@ -201,17 +263,18 @@ def _write_oiio(path: Path, data: np.ndarray, names, channel_types, attributes: 
         spec.attribute(key, value)
     out = oiio.ImageOutput.create(str(path))
     if out is None:
-        raise VrrInputError(f"{path}: cannot write this kind of file ({oiio.geterror()}); "
-                            f"use one of {', '.join(WRITE_FORMATS)}")
+        raise VrrInputError(f"{path}: cannot write this kind of file "
+                            f"({_one_line(oiio.geterror())}); use one of "
+                            f"{', '.join(WRITE_FORMATS)}")
     if not out.open(str(path), spec):
-        raise VrrInputError(f"{path}: cannot open for writing ({out.geterror()}); "
+        raise VrrInputError(f"{path}: cannot open for writing ({_one_line(out.geterror())}); "
                             "check the folder is writable")
     ok = out.write_image(np.ascontiguousarray(data))
     err = out.geterror() if not ok else ""
     if not out.close() and ok:
         ok, err = False, out.geterror()
     if not ok:
-        raise VrrInputError(f"{path}: writing failed ({err or 'unknown error'}); "
+        raise VrrInputError(f"{path}: writing failed ({_one_line(err) or 'unknown error'}); "
                             "check the disk has room")
 
 
