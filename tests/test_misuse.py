@@ -10,6 +10,7 @@ import time
 import zlib
 
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 
 from vrr.cli import main
@@ -54,6 +55,20 @@ def simulate_args(scene, out, *extra):
 
 # --- 1. values no eye or scene can have --------------------------------------------------------
 
+def test_colour_brighter_than_any_scene_is_refused(exr, tmp_path, capsys):
+    scene = exr(rgb=np.full((12, 16, 3), 3e38), depth=np.full((12, 16), 3e38))
+    err = refused(capsys, *simulate_args(scene, tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2"))
+    assert "scene.exr" in err and "exceed" in err
+
+
+def test_depth_nearer_than_a_centimetre_is_refused_with_its_count(exr, tmp_path, capsys):
+    scene = exr(depth=np.full((12, 16), 1e-30))
+    err = refused(capsys, *simulate_args(scene, tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2"))
+    assert "scene.exr: 192 pixel(s) nearer than 1 cm" in err and "--depth-scale-m" in err
+
+
 def test_an_output_folder_that_cannot_be_written(exr, tmp_path, capsys):
     folder = tmp_path / "locked"
     folder.mkdir()
@@ -74,6 +89,29 @@ def test_an_output_whose_parent_is_a_file(exr, tmp_path, capsys):
     err = refused(capsys, *simulate_args(scene, scene / "o.png", "--pupil-mm", "3",
                                          "--focus-m", "2"))
     assert "not a folder" in err
+
+
+# --- 2. scenes whose kernels cannot fit ----------------------------------------------------------
+
+def _uint16_png(path, counts):
+    counts = np.asarray(counts, dtype=np.uint16)
+    spec = oiio.ImageSpec(counts.shape[1], counts.shape[0], 1, "uint16")
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec)
+    assert out.write_image(counts[:, :, np.newaxis])
+    out.close()
+
+
+def test_millimetre_depths_down_to_2mm_are_refused_at_once(tmp_path, capsys):
+    # the audit's hang: 64×48, a 16-bit depth PNG spanning 2 mm–65 m, ran for over 10 minutes
+    write_image(tmp_path / "c.png", np.full((48, 64, 3), 0.5, np.float32))
+    _uint16_png(tmp_path / "d.png", np.linspace(2, 65000, 48 * 64).reshape(48, 64))
+    start = time.perf_counter()
+    err = refused(capsys, "simulate", "--scene", tmp_path / "c.png", "--depth",
+                  tmp_path / "d.png", "--depth-scale-m", "0.001", "--fov-deg", "40",
+                  "--pupil-mm", "3", "--focus-m", "2", "--quiet", "--out", tmp_path / "o.png")
+    assert time.perf_counter() - start < 30
+    assert "d.png" in err and "nearer than 1 cm" in err and "--depth-scale-m" in err
 
 
 # --- 3. one line, whatever the libraries say ---------------------------------------------------

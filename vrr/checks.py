@@ -3,6 +3,10 @@
 Each check returns the value converted (a float or an int) or raises
 :class:`~vrr.errors.VrrInputError` with one line that names the parameter, what it must be and
 the value given (docs/conventions.md, "Files and the command line").
+
+It also holds the bounds on physical values that any eye or scene respects. A value outside them
+is a mistake (a unit slip, a typo), refused with a message before any work, instead of being met
+by an allocation failure or hours of computing; the command line's option help states them.
 """
 
 from __future__ import annotations
@@ -14,6 +18,48 @@ import numpy as np
 
 from vrr.errors import VrrInputError
 
+# --- Bounds on physical values ---------------------------------------------------------------
+
+#: Pupil diameter, mm. A human pupil spans about 1.5 mm (bright light, old age) to 8–9 mm (dark,
+#: young, or dilated); 0.5–10 mm holds them all with room to spare. Where an eye was measured,
+#: its measured pupil bounds it further.
+PUPIL_MM_RANGE = (0.5, 10.0)
+
+#: Accommodation A and its amplitude, diopters. A child's amplitude is about 15–20 D
+#: (Hofstetter's average, 18.5 − 0.3·age); his maximum, 25 − 0.4·age, bounds every eye: no eye
+#: accommodates more than 25 D.
+MAX_ACCOMMODATION_D = 25.0
+
+#: Nearest fixation distance, metres: 1/MAX_ACCOMMODATION_D, 4 cm. Nearer is not a fixation (an
+#: emmetrope would need more accommodation than any eye has).
+MIN_FIXATION_M = 1.0 / MAX_ACCOMMODATION_D
+
+#: Nearest scene depth, metres. Nothing an eye sees lies nearer than 1 cm (100 D of vergence, a
+#: blur of 0.3 rad, 17°, through a 3 mm pupil); such depths are a unit slip
+#: (millimetres read as metres: ``--depth-scale-m``) or a broken depth map.
+MIN_DEPTH_M = 0.01
+
+#: Widest slice spacing of blurring by discrete depth, diopters. A plane between two slices is
+#: blurred with a mix of their kernels; 1 D apart, that is already a coarse preview (the default
+#: is 1/8 D, the presets 1/16 to 1/4 D).
+MAX_STEP_D = 1.0
+
+#: Largest linear colour value, in any unit (the sun is about 1.6·10⁹ cd/m²; photon radiances
+#: reach 10²¹). Above it, the float32 sums of a blur over a frame may overflow.
+MAX_COLOUR = 1e25
+
+#: Widest thin-lens aperture, mm: no camera lens is a metre across.
+MAX_APERTURE_MM = 1000.0
+
+#: How many times the frame's larger side a blur kernel may span. Wider, each output pixel is an
+#: average over mostly replicated border: the render is meaningless and its kernels' cost is
+#: out of all proportion (a field of view or a depth in the wrong unit).
+MAX_BLUR_FRAMES = 4
+
+#: Kernels up to this many pixels across are never refused as wider than the frame (a tiny test
+#: scene may well be smaller than its blur).
+MIN_BLUR_LIMIT_PX = 255
+
 
 def as_float(value) -> float:
     """``float(value)``, or NaN when it is no number (so one range test rejects both)."""
@@ -23,11 +69,13 @@ def as_float(value) -> float:
         return float("nan")
 
 
-def number(value, name: str, unit: str, *, positive=True, allow_inf=False, maximum=None) -> float:
+def number(value, name: str, unit: str, *, positive=True, allow_inf=False, maximum=None,
+           minimum=None, why: str = "") -> float:
     """``value`` as a float: positive (or, ``positive=False``, ≥ 0) and finite.
 
-    ``allow_inf``: +inf passes too. ``maximum``: the largest value that makes sense (inclusive),
-    named in the message. ``unit`` is written out in the message ("mm", "diopters").
+    ``allow_inf``: +inf passes too. ``minimum``, ``maximum``: the smallest and largest values that
+    make sense (inclusive), named in the message with ``why`` (a reason, e.g. "no eye's pupil is
+    larger"). ``unit`` is written out in the message ("mm", "diopters").
     """
     v = as_float(value)
     ok = (v > 0 if positive else v >= 0) and (allow_inf or math.isfinite(v))
@@ -35,8 +83,13 @@ def number(value, name: str, unit: str, *, positive=True, allow_inf=False, maxim
         inf = " or inf" if allow_inf else ""
         sign = "positive" if positive else "non-negative"
         raise VrrInputError(f"`{name}` must be a {sign} number of {unit}{inf}; got {value!r}")
+    because = f" ({why})" if why else ""
     if maximum is not None and v > maximum:
-        raise VrrInputError(f"`{name}` must be at most {maximum:g} {unit}; got {value!r}")
+        raise VrrInputError(f"`{name}` must be at most {maximum:g} {unit}{because}; "
+                            f"got {value!r}")
+    if minimum is not None and v < minimum:
+        raise VrrInputError(f"`{name}` must be at least {minimum:g} {unit}{because}; "
+                            f"got {value!r}")
     return v
 
 
@@ -96,4 +149,6 @@ def seed(value, name: str = "seed") -> int:
     return int(value)
 
 
-__all__ = ["as_float", "number", "finite", "count", "fraction", "choice", "callables", "seed"]
+__all__ = ["PUPIL_MM_RANGE", "MAX_ACCOMMODATION_D", "MIN_FIXATION_M", "MIN_DEPTH_M",
+           "MAX_STEP_D", "MAX_COLOUR", "MAX_APERTURE_MM", "MAX_BLUR_FRAMES", "MIN_BLUR_LIMIT_PX",
+           "as_float", "number", "finite", "count", "fraction", "choice", "callables", "seed"]

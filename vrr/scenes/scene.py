@@ -23,6 +23,9 @@ Missing-depth policy
 - Missing pixels take the depth of the nearest valid pixel (Euclidean distance,
   ``scipy.ndimage.distance_transform_edt``); ``Scene.filled`` marks them. A map with no valid
   pixel at all is an error.
+- Depths nearer than :data:`vrr.checks.MIN_DEPTH_M` (1 cm) are refused by the loader with the
+  count of such pixels: nothing an eye sees lies that close, so they are a unit slip
+  (``depth_scale_m``) or a broken map, and their blur would cost minutes and gigabytes.
 
 Field of view
 -------------
@@ -42,7 +45,7 @@ import numpy as np
 from scipy import ndimage
 
 from vrr import color
-from vrr.checks import count
+from vrr.checks import MAX_COLOUR, MIN_DEPTH_M, count
 from vrr.errors import VrrInputError
 from vrr.scenes.io import FOV_ATTRIBUTE, read_image
 
@@ -182,6 +185,11 @@ def check_colour(rgb: np.ndarray, where: str) -> None:
         raise VrrInputError(f"{where}: {int((rgb < 0).sum())} colour values are negative "
                             f"(min {float(rgb.min()):g}); light cannot be negative — clamp "
                             "them to 0 (e.g. oiiotool --clamp:min=0)")
+    bright = rgb > MAX_COLOUR
+    if bright.any():
+        raise VrrInputError(f"{where}: {int(bright.sum())} colour values exceed {MAX_COLOUR:g} "
+                            f"(max {float(rgb.max()):.3g}), brighter than any scene in any unit "
+                            "(a blur of them would overflow); scale the image down")
 
 
 def disparity_to_depth_m(disparity_px, *, baseline_mm: float, focal_px: float,
@@ -220,6 +228,22 @@ def disparity_to_depth_m(disparity_px, *, baseline_mm: float, focal_px: float,
     z_mm = np.full(d.shape, np.nan)
     np.divide(float(baseline_mm) * float(focal_px), denom, out=z_mm, where=valid)
     return (z_mm / 1000.0).astype(np.float32)
+
+
+def check_near_depth(depth_m, where: str, fix: str = "check the depth unit (metres)") -> None:
+    """Refuse depths nearer than :data:`vrr.checks.MIN_DEPTH_M` (1 cm), naming how many.
+
+    ``where`` names the source (a file, or ``"`depth_m`"``), ``fix`` what to change.
+    """
+    depth = np.asarray(depth_m)
+    with np.errstate(invalid="ignore"):
+        near = depth < MIN_DEPTH_M
+    n = int(np.count_nonzero(near))
+    if n:
+        nearest = float(np.min(depth[near]))
+        raise VrrInputError(f"{where}: {n} pixel(s) nearer than {MIN_DEPTH_M * 100:g} cm "
+                            f"(nearest {nearest:.3g} m), nearer than anything an eye sees; "
+                            f"depths are metres — {fix}")
 
 
 def fill_missing_depth(depth_m, *, source: str = "`depth_m`") -> tuple[np.ndarray, np.ndarray]:
@@ -565,6 +589,13 @@ def load_scene(spec, *, depth=None, depth_scale_m: float | None = None, disparit
         raise VrrInputError(f"{depth_src}: {depth_raw.shape[1]}×{depth_raw.shape[0]} pixels, but "
                             f"{path} is {width}×{height}; give maps of the same size")
     filled, mask = fill_missing_depth(depth_raw, source=str(depth_src))
+    if disparity is not None:
+        fix = "check --baseline-mm, --focal-px and --doffs-px (Z = baseline·focal/(d + doffs))"
+    elif depth_scale_m is None:
+        fix = "if they are not, pass --depth-scale-m (metres per unit: 0.001 for millimetres)"
+    else:
+        fix = f"check --depth-scale-m ({depth_scale_m:g} metres per unit)"
+    check_near_depth(filled, str(depth_src), fix)
     pitch = _choose_pitch(width, fov_deg=fov_deg, focal_px=focal_px, file_fovs=file_fovs,
                           where=str(path))
     return Scene(rgb, filled, pitch, encoding=meta["encoding"], name=path.stem, filled=mask)
@@ -596,4 +627,5 @@ def demo_scene(name: str) -> Scene:
 
 
 __all__ = ["Scene", "load_scene", "scene_from_arrays", "disparity_to_depth_m",
-           "fill_missing_depth", "demo_scene", "MOTORCYCLE_CALIBRATION", "DEMO_SCENES"]
+           "fill_missing_depth", "check_near_depth", "demo_scene", "MOTORCYCLE_CALIBRATION",
+           "DEMO_SCENES"]
