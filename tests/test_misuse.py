@@ -14,6 +14,7 @@ import OpenImageIO as oiio
 import pytest
 
 from vrr.cli import main
+from vrr.errors import VrrInputError
 from vrr.scenes.io import write_exr_rgbz, write_image
 
 #: A cheap aberration-free render: one wavelength, 2° over 16 px.
@@ -172,3 +173,30 @@ def test_a_dangling_symlink_at_the_output_needs_force(tmp_path, capsys):
     assert out.is_symlink()
     assert run(capsys, *argv, "--force")[0] == 0
     assert not out.is_symlink() and np.load(out).shape == (41, 41)
+
+
+# --- 5. what no eye can do --------------------------------------------------------------------
+
+def test_a_fixation_beyond_the_amplitude_warns_that_the_eye_cannot_reach_it(exr, tmp_path,
+                                                                          capsys):
+    code, _, err = run(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                              "--focus-m", "0.4", "--age", "60"))
+    assert code == 0, err
+    assert err.count("\n") == 1 and err.startswith("vrr: warning: fixating 0.4 m")
+    assert "cannot reach" in err and "clamped to 0.5 D" in err
+
+
+def test_eye_state_refuses_and_warns_in_the_api():
+    from vrr.optics.eye import Eye
+    from vrr.optics.focus import AccommodationWarning, eye_state
+
+    eye = Eye.aberration_free()
+    with pytest.raises(VrrInputError, match="`accommodation_d` must be at most 25 D"):
+        eye_state(eye, pupil_mm=3.0, accommodation_d=50)
+    with pytest.raises(VrrInputError, match="`focus_m` must be at least 0.04 m"):
+        eye_state(eye, pupil_mm=3.0, focus_m=0.01)
+    with pytest.raises(VrrInputError, match="`pupil_mm` must be at most 10 mm"):
+        eye_state(eye, pupil_mm=1e9, focus_m=1.0)
+    with pytest.warns(AccommodationWarning, match="cannot reach it; A is clamped to 2 D"):
+        a, _, amp = eye_state(eye, pupil_mm=3.0, focus_m=0.1, accommodation_max_d=2.0)
+    assert a == amp == 2.0

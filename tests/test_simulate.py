@@ -12,6 +12,7 @@ from vrr.methods.quality import preset
 from vrr.methods.slices import EYE_OPTIONS, simulate
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.focus import AccommodationWarning
 from vrr.optics.psf import psf
 from vrr.scenes.io import read_image, write_exr_rgbz
 from vrr.scenes.scene import demo_scene, scene_from_arrays
@@ -197,8 +198,9 @@ def test_myope_sees_near_better_than_far():
 
 def test_motorcycle_demo_renders():
     s = demo_scene("motorcycle")
-    img = simulate(s, Eye.from_file("wavefronts/case_presbyope_60y.csv"), pupil_mm=3.0,
-                   focus_m=0.4)
+    with pytest.warns(AccommodationWarning, match=r"0\.4 m .* amplitude of 0\.5 D .*cannot reach"):
+        img = simulate(s, Eye.from_file("wavefronts/case_presbyope_60y.csv"), pupil_mm=3.0,
+                       focus_m=0.4)
     assert img.shape == s.rgb.shape and img.dtype == np.float32
     assert np.all(np.isfinite(img))
     assert img.min() >= 0 and img.max() <= s.rgb.max() + 1e-6

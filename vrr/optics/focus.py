@@ -9,6 +9,7 @@ becomes vergence and defocus (``ΔD = A − 1/z``, positive beyond the focus; do
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -16,6 +17,7 @@ import numpy as np
 import scipy.fft as sfft
 from scipy.optimize import minimize_scalar
 
+from vrr.checks import MAX_ACCOMMODATION_D, MIN_FIXATION_M, PUPIL_MM_RANGE, as_float, number
 from vrr.errors import VrrInputError
 from vrr.optics.psf import geometric_half_width_mrad
 from vrr.optics.stiles_crawford import sce_amplitude
@@ -127,15 +129,26 @@ class EyeState:
     kernel_sizes: dict = field(default_factory=dict)
 
 
+class AccommodationWarning(UserWarning):
+    """The eye cannot accommodate as far as the fixation asks: A is clamped to its amplitude."""
+
+
 def eye_state(eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=None,
               accommodation_max_d=None) -> tuple[float, float | None, float]:
     """Accommodation A (D), the best focus used (D or None) and the amplitude (D) of ``eye``.
 
     ``eye``: a :class:`vrr.optics.eye.Eye` (its ``best_focus_d`` at ``pupil_mm`` mm, its age).
+    ``pupil_mm`` lies within :data:`vrr.checks.PUPIL_MM_RANGE` (0.5–10 mm: any human pupil).
 
     Exactly one of ``focus_m`` (fixation distance, m, ``inf`` allowed) and ``accommodation_d``
     (D, ≥ 0) is given. The amplitude is ``accommodation_max_d``, else Hofstetter's for
     ``age_years``, else the eye file's age, else 10 D.
+
+    What no eye can do is refused (:class:`~vrr.errors.VrrInputError`): an accommodation or an
+    amplitude above :data:`vrr.checks.MAX_ACCOMMODATION_D` (25 D, Hofstetter's maximum amplitude
+    at birth), a fixation nearer than :data:`vrr.checks.MIN_FIXATION_M` (its inverse, 4 cm). A
+    fixation that asks for more accommodation than the amplitude is met as an eye meets it, with
+    A clamped to the amplitude, and an :class:`AccommodationWarning` says so.
     """
     if (focus_m is None) == (accommodation_d is None):
         raise VrrInputError("give exactly one of `focus_m` (--focus-m) and `accommodation_d` "
@@ -143,28 +156,55 @@ def eye_state(eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=No
     if age_years is not None and accommodation_max_d is not None:
         raise VrrInputError("give at most one of `age` (--age) and `accommodation_max_d` "
                             "(--accommodation-max-d)")
+    lo, hi = PUPIL_MM_RANGE
+    number(pupil_mm, "pupil_mm", "mm", minimum=lo, maximum=hi,
+           why=f"a human pupil spans about 1.5–9 mm; vrr takes {lo:g}–{hi:g} mm")
+    most = MAX_ACCOMMODATION_D
+    no_eye = ("no eye accommodates more: a child's amplitude is about 15–20 D, Hofstetter's "
+              f"maximum {most:g} D")
     if accommodation_max_d is not None:
-        amp = float(accommodation_max_d)
+        amp = as_float(accommodation_max_d)
         if not (math.isfinite(amp) and amp >= 0):
             raise VrrInputError(f"`accommodation_max_d` must be ≥ 0 D; got {accommodation_max_d}")
+        if amp > most:
+            raise VrrInputError(f"`accommodation_max_d` must be at most {most:g} D ({no_eye}); "
+                                f"got {accommodation_max_d}")
+        source = "given"
     elif age_years is not None:
         amp = accommodation_amplitude_d(age_years)
+        source = f"Hofstetter's for age {float(age_years):g}"
     elif eye.age_years is not None:
         amp = accommodation_amplitude_d(eye.age_years)
+        source = f"Hofstetter's for the eye's age {float(eye.age_years):g}"
     else:
         amp = DEFAULT_ACCOMMODATION_MAX_D
+        source = "the default"
     if accommodation_d is not None:
-        a = float(accommodation_d)
+        a = as_float(accommodation_d)
         if not (math.isfinite(a) and a >= 0):
             raise VrrInputError(
                 f"`accommodation_d` must be a finite value ≥ 0 D; got {accommodation_d}")
+        if a > most:
+            raise VrrInputError(f"`accommodation_d` must be at most {most:g} D ({no_eye}); "
+                                f"got {accommodation_d}")
         return a, None, amp
-    f = float(focus_m)
+    f = as_float(focus_m)
     if not (f > 0) or math.isnan(f):
         raise VrrInputError(
             f"`focus_m` must be a positive distance in metres or inf; got {focus_m}")
+    if f < MIN_FIXATION_M:
+        raise VrrInputError(
+            f"`focus_m` must be at least {MIN_FIXATION_M:g} m: no eye fixates nearer (that "
+            f"takes more than {most:g} D of accommodation; {focus_m} m would take "
+            f"{1.0 / f:.3g} D); got {focus_m}")
     bf = 0.0 if eye.is_aberration_free else eye.best_focus_d(pupil_mm)
-    return min(max(bf + 1.0 / f, 0.0), amp), bf, amp
+    wanted = bf + 1.0 / f
+    if wanted > amp + 1e-9:
+        warnings.warn(
+            f"fixating {f:g} m takes an accommodation of {wanted:.2f} D, more than the eye's "
+            f"amplitude of {amp:g} D ({source}): the eye cannot reach it; A is clamped to "
+            f"{amp:g} D", AccommodationWarning, stacklevel=2)
+    return min(max(wanted, 0.0), amp), bf, amp
 
 
 @lru_cache(maxsize=8)
