@@ -16,6 +16,7 @@ import pytest
 from vrr.cli import main
 from vrr.errors import VrrInputError
 from vrr.scenes.io import write_exr_rgbz, write_image
+from vrr.scenes.scene import scene_from_arrays
 
 #: A cheap aberration-free render: one wavelength, 2° over 16 px.
 CHEAP = ["--monochromatic-nm", "555", "--quiet"]
@@ -113,6 +114,29 @@ def test_millimetre_depths_down_to_2mm_are_refused_at_once(tmp_path, capsys):
                   "--pupil-mm", "3", "--focus-m", "2", "--quiet", "--out", tmp_path / "o.png")
     assert time.perf_counter() - start < 30
     assert "d.png" in err and "nearer than 1 cm" in err and "--depth-scale-m" in err
+
+
+def test_the_api_refuses_near_depths_and_absurd_blur():
+    from vrr.methods.slices import simulate
+
+    near = scene_from_arrays(np.ones((4, 4, 3)), np.full((4, 4), 0.005), fov_deg=2.0)
+    with pytest.raises(VrrInputError, match=r"16 pixel\(s\) nearer than 1 cm"):
+        simulate(near, pupil_mm=3.0, focus_m=1.0, monochromatic_nm=555)
+    tiny = scene_from_arrays(np.ones((4, 4, 3)), np.full((4, 4), 1.0), fov_deg=1e-9)
+    with pytest.raises(VrrInputError, match="px across.*`fov_deg`"):
+        simulate(tiny, pupil_mm=3.0, focus_m=2.0, monochromatic_nm=555)
+
+
+def test_kernels_that_fit_but_cost_minutes_are_announced():
+    from vrr.methods.slices import SlowRenderWarning, check_blur
+    from vrr.optics.eye_optics import EyeOptics
+
+    depth = np.full((12, 16), 2.0)
+    depth[:4, :4] = 0.01
+    scene = scene_from_arrays(np.ones((12, 16, 3)), depth, fov_deg=40.0)
+    optics = EyeOptics(pupil_mm=3.0, focus_m=2.0)  # 31 wavelengths a channel
+    with pytest.warns(SlowRenderWarning, match=r"ΔD -99.*\(depth 0.01 m\).*may take minutes"):
+        check_blur(scene, optics, step_d=0.125, max_memory_bytes=2**36)
 
 
 # --- 3. one line, whatever the libraries say ---------------------------------------------------
