@@ -4,8 +4,12 @@ Never a traceback, an "internal error" (exit 1), a hang or a partial file left b
 is a mistake an audit found, on a tiny scene so that it is cheap.
 """
 
+import functools
 import os
+import signal
 import struct
+import subprocess
+import sys
 import time
 import zlib
 
@@ -71,6 +75,42 @@ def test_depth_nearer_than_a_centimetre_is_refused_with_its_count(exr, tmp_path,
     assert "scene.exr: 192 pixel(s) nearer than 1 cm" in err and "--depth-scale-m" in err
 
 
+@pytest.mark.parametrize(("extra", "flag"), [
+    (["--pupil-mm", "1e9", "--focus-m", "2"], "--pupil-mm"),
+    (["--pupil-mm", "1e-9", "--focus-m", "2"], "--pupil-mm"),
+    (["--pupil-mm", "3", "--focus-m", "2", "--step-d", "1e9"], "--step-d"),
+    (["--pupil-mm", "3", "--accommodation-d", "1e9"], "--accommodation-d"),
+    (["--pupil-mm", "3", "--focus-m", "2", "--accommodation-max-d", "1e9"],
+     "--accommodation-max-d"),
+    (["--optics", "thinlens", "--aperture-mm", "1e9", "--focus-m", "2"], "--aperture-mm"),
+])
+def test_values_beyond_any_eye_are_refused_naming_the_flag(exr, tmp_path, capsys, extra, flag):
+    argv = ["simulate", "--scene", exr(), "--out", tmp_path / "o.png", "--quiet", *extra]
+    if "--optics" not in extra:
+        argv += ["--monochromatic-nm", "555"]
+    assert flag in refused(capsys, *argv)
+    assert not (tmp_path / "o.png").exists()
+
+
+@pytest.mark.parametrize("pupil", ["1e9", "1e-9"])
+def test_psf_pupil_beyond_any_eye_is_refused(tmp_path, capsys, pupil):
+    err = refused(capsys, "psf", "--pupil-mm", pupil, "--wavelength-nm", "555",
+                  "--pixel-arcmin", "1", "--size", "41", "--out", tmp_path / "p.npy")
+    assert "--pupil-mm" in err
+
+
+def test_a_psf_array_beyond_any_memory_is_refused_before_it_is_allocated(tmp_path, capsys):
+    err = refused(capsys, "psf", "--pupil-mm", "3", "--wavelength-nm", "555",
+                  "--pixel-arcmin", "1", "--size", "1000000000", "--out", tmp_path / "p.npy")
+    assert "--size 1000000000" in err and "TiB" in err
+
+
+def test_a_field_of_view_that_makes_the_blur_absurd_is_refused(exr, tmp_path, capsys):
+    err = refused(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2", "--fov-deg", "1e-9"))
+    assert "px across" in err and "--fov-deg" in err and "16×12" in err
+
+
 def test_an_output_folder_that_cannot_be_written(exr, tmp_path, capsys):
     folder = tmp_path / "locked"
     folder.mkdir()
@@ -114,6 +154,19 @@ def test_millimetre_depths_down_to_2mm_are_refused_at_once(tmp_path, capsys):
                   "--pupil-mm", "3", "--focus-m", "2", "--quiet", "--out", tmp_path / "o.png")
     assert time.perf_counter() - start < 30
     assert "d.png" in err and "nearer than 1 cm" in err and "--depth-scale-m" in err
+
+
+def test_kernels_beyond_the_memory_budget_are_refused_before_they_are_made(exr, tmp_path,
+                                                                            capsys):
+    depth = np.full((12, 16), 2.0)
+    depth[:4, :4] = 0.01  # 100 D: each PSF needs 1.5 GiB of FFT buffers at 3 mm
+    start = time.perf_counter()
+    err = refused(capsys, "simulate", "--scene", exr(depth=depth), "--pupil-mm", "3",
+                  "--focus-m", "2", "--fov-deg", "40", "--max-memory-gb", "0.5", "--quiet",
+                  "--out", tmp_path / "o.png")
+    assert time.perf_counter() - start < 30
+    assert "depth 0.01 m" in err and "ΔD -99" in err
+    assert "--max-memory-gb" in err and "--pupil-mm" in err and "`" not in err
 
 
 def test_the_api_refuses_near_depths_and_absurd_blur():
@@ -171,7 +224,54 @@ def test_broken_images_give_one_line_even_from_libpng(tmp_path, capfd, which):
     assert err.count("\n") == 1 and err.startswith("vrr: error: ") and path.name in err, err
 
 
+def test_a_multi_line_error_from_anywhere_is_printed_on_one_line(exr, tmp_path, capsys,
+                                                                  monkeypatch):
+    import vrr.scenes.scene
+
+    def broken(*args, **kwargs):
+        raise VrrInputError("scene.exr: first line\nsecond line\n  third")
+
+    monkeypatch.setattr(vrr.scenes.scene, "load_scene", broken)
+    err = refused(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2"))
+    assert err == "vrr: error: scene.exr: first line second line third\n"
+
+
 # --- 4. interrupted and killed writes ----------------------------------------------------------
+
+_SLOW_WRITER = r"""
+import sys, time
+import numpy as np
+from vrr.cli import main
+
+def slow_save(path, array):
+    with open(path, "wb") as fh:
+        fh.write(b"half a file")
+    print("writing", flush=True)
+    time.sleep(60)
+
+np.save = slow_save
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path):
+    out = tmp_path / "p.npy"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SLOW_WRITER, "psf", "--pupil-mm", "3", "--wavelength-nm", "555",
+         "--pixel-arcmin", "1", "--size", "81", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline() == "writing\n"
+        assert len(os.listdir(tmp_path)) == 1  # the temporary file, being written
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143
+    assert err == "vrr: terminated\n"
+    assert os.listdir(tmp_path) == []
+
 
 def test_stale_temporary_files_of_killed_runs_are_removed(tmp_path, capsys):
     stale = tmp_path / ".p.vrr-tmp-abcd1234.npy"
@@ -201,6 +301,18 @@ def test_a_dangling_symlink_at_the_output_needs_force(tmp_path, capsys):
 
 # --- 5. what no eye can do --------------------------------------------------------------------
 
+def test_accommodation_beyond_any_eye_is_refused(exr, tmp_path, capsys):
+    err = refused(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--accommodation-d", "50"))
+    assert "--accommodation-d" in err and "at most 25 D" in err
+
+
+def test_a_fixation_nearer_than_4cm_is_refused(exr, tmp_path, capsys):
+    err = refused(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "0.01"))
+    assert "--focus-m" in err and "0.04 m" in err and "`" not in err
+
+
 def test_a_fixation_beyond_the_amplitude_warns_that_the_eye_cannot_reach_it(exr, tmp_path,
                                                                           capsys):
     code, _, err = run(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
@@ -224,3 +336,75 @@ def test_eye_state_refuses_and_warns_in_the_api():
     with pytest.warns(AccommodationWarning, match="cannot reach it; A is clamped to 2 D"):
         a, _, amp = eye_state(eye, pupil_mm=3.0, focus_m=0.1, accommodation_max_d=2.0)
     assert a == amp == 2.0
+
+
+# --- 6. the command line itself ----------------------------------------------------------------
+
+def test_options_the_method_does_not_use_are_refused(exr, tmp_path, capsys):
+    base = simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3", "--focus-m", "2")
+    err = refused(capsys, *base, "--method", "shinya", "--step-d", "0.5", "--tile-px", "64")
+    assert "--step-d, --tile-px" in err and "shinya" in err
+    assert "--max-memory-gb" in refused(capsys, *base, "--method", "rokita",
+                                        "--max-memory-gb", "1")
+
+
+def test_a_step_given_to_potmesil_is_the_step_it_uses(exr, tmp_path, capsys, monkeypatch):
+    from vrr import methods
+
+    calls = []
+    real = methods.METHODS["potmesil"]
+
+    @functools.wraps(real)
+    def spy(scene, optics, **options):
+        calls.append(options)
+        return real(scene, optics, **options)
+
+    monkeypatch.setitem(methods.METHODS, "potmesil", spy)
+    code, _, err = run(capsys, "simulate", "--scene", exr(), "--optics", "thinlens",
+                       "--aperture-mm", "4", "--focus-m", "2", "--method", "potmesil",
+                       "--step-d", "0.125", "--quiet", "--out", tmp_path / "o.png")
+    assert code == 0, err
+    assert calls[0]["step_d"] == 0.125
+
+
+def test_version_and_bare_usage(capsys):
+    code, out, err = run(capsys, "--version")
+    assert code == 0 and out == "vrr 0.1.0\n"
+    code, out, err = run(capsys)
+    assert code == 2 and out == ""
+    assert "vrr COMMAND --help" in err and "simulate" in err and len(err.splitlines()) <= 6
+
+
+def test_errors_name_the_flag_not_the_parameter(exr, tmp_path, capsys):
+    err = refused(capsys, *simulate_args(exr(), tmp_path / "o.png", "--pupil-mm", "3",
+                                         "--focus-m", "2", "--age", "200"))
+    assert "--age must be" in err and "`" not in err
+
+
+def test_explain_says_neither_nothing_nor_a_warning_twice(exr, tmp_path, capsys):
+    scene = exr(depth=np.full((12, 16), 2.0))
+    code, _, err = run(capsys, *simulate_args(scene, tmp_path / "a.png", "--pupil-mm", "3",
+                                              "--focus-m", "2", "--explain"))
+    assert code == 0, err
+    assert "slice plan" in err and "skipped no slice" not in err
+    code, _, err = run(capsys, "simulate", "--scene", scene, "--optics", "thinlens",
+                       "--aperture-mm", "4", "--focus-m", "2", "--method", "reference",
+                       "--explain", "--quiet", "--out", tmp_path / "b.png")
+    assert code == 0, err
+    assert err.count("a plain RGB-D image") == 1 and "vrr: warning: scene: a plain" in err
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare"])
+def test_an_existing_output_is_named_before_any_work(tmp_path, command):
+    # before: the scene and the renderers (scipy, skimage; 1.4 s) were loaded first
+    out = tmp_path / "o.png"
+    out.write_bytes(b"precious")
+    probe = ("import sys; from vrr.cli import main; code = main(sys.argv[1:]); "
+             "print('vrr.methods' in sys.modules, 'skimage' in sys.modules); sys.exit(code)")
+    res = subprocess.run([sys.executable, "-c", probe, command, "--scene", "demo:motorcycle",
+                          "--pupil-mm", "3", "--focus-m", "2", "--out", str(out)],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr == f"vrr: error: {out}: already exists; pass --force to replace it\n"
+    assert res.stdout == "False False\n"  # neither the renderers nor the scene were loaded
+    assert out.read_bytes() == b"precious"

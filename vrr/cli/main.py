@@ -1,8 +1,12 @@
 """The ``vrr`` command line: a thin layer over the Python API.
 
-Every physical option carries its unit in its name. A user's mistake prints one line on stderr and
-exits with status 2; an internal failure exits with status 1 (the traceback only with ``--debug``).
-No command overwrites a file without ``--force`` or ever writes over one of its inputs.
+Every physical option carries its unit in its name, and those with bounds on what any eye or
+scene can be (vrr.checks) state them in their help. A user's mistake prints one line on stderr,
+naming the file or the flag (``--pupil-mm``, where the API says `pupil_mm`), and exits with
+status 2; an internal failure exits with status 1 (the traceback only with ``--debug``). Warnings
+are one line each, once. Ctrl-C exits with 130, SIGTERM with 143, leaving no partial file. No
+command overwrites a file without ``--force`` or ever writes over one of its inputs, and that is
+checked before any work.
 """
 
 from __future__ import annotations
@@ -16,6 +20,16 @@ import warnings
 
 import numpy as np
 
+from vrr import __version__
+from vrr.checks import (
+    MAX_ACCOMMODATION_D,
+    MAX_APERTURE_MM,
+    MAX_BLUR_FRAMES,
+    MAX_STEP_D,
+    MIN_DEPTH_M,
+    MIN_FIXATION_M,
+    PUPIL_MM_RANGE,
+)
 from vrr.errors import VrrInputError
 
 
@@ -26,7 +40,11 @@ class _Parser(argparse.ArgumentParser):
         raise VrrInputError(f"{self.prog}: {message} (see `{self.prog} --help`)")
 
 
-def _number(kind, *, allow_inf=False):
+def _number(kind, *, allow_inf=False, minimum=None, maximum=None, unit="", why=""):
+    """A number parser: ``kind`` 'positive', 'nonnegative' or 'any'; optional bounds (inclusive)
+    on what any eye or scene can be (vrr.checks), stated with their ``unit`` and ``why``."""
+    because = f" ({why})" if why else ""
+
     def parse(text):
         try:
             v = float(text)
@@ -38,6 +56,12 @@ def _number(kind, *, allow_inf=False):
             raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
         if kind == "nonnegative" and not v >= 0:
             raise argparse.ArgumentTypeError(f"must be ≥ 0, got {text!r}")
+        if maximum is not None and v > maximum:
+            raise argparse.ArgumentTypeError(f"must be at most {maximum:g} {unit}{because}, "
+                                             f"got {text!r}")
+        if minimum is not None and v < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum:g} {unit}{because}, "
+                                             f"got {text!r}")
         return v
 
     parse.__name__ = f"{kind} number"
@@ -60,6 +84,13 @@ def _integer(minimum, note=""):
 
 _count = _integer(1)
 _index = _integer(0, " (0-based)")
+
+# Options bounded by what any eye or scene can be (vrr.checks documents each bound).
+_pupil_mm = _number("positive", minimum=PUPIL_MM_RANGE[0], maximum=PUPIL_MM_RANGE[1], unit="mm",
+                    why="a human pupil spans about 1.5–9 mm")
+_PUPIL_HELP = f"{PUPIL_MM_RANGE[0]:g}–{PUPIL_MM_RANGE[1]:g}"
+_NO_EYE = (f"no eye accommodates more than {MAX_ACCOMMODATION_D:g} D, Hofstetter's maximum "
+           "amplitude at birth")
 
 
 def _add_eye_options(p, *, positional=False):
@@ -107,6 +138,13 @@ def _cmd_psf(args):
     out = check_output(args.out, force=args.force, inputs=[args.eye])
     if out.suffix.lower() != ".npy":
         raise VrrInputError(f"--out {out}: the PSF is written as a NumPy array; use a .npy name")
+    from vrr.optics.psf import DEFAULT_MAX_MEMORY_BYTES
+
+    need = 16 * args.size**2  # the float64 array and its copy, before any FFT buffer
+    if need > DEFAULT_MAX_MEMORY_BYTES:
+        raise VrrInputError(f"--size {args.size}: the PSF array alone takes {_size(need)}, more "
+                            f"than a PSF's budget of {_size(DEFAULT_MAX_MEMORY_BYTES)}; use a "
+                            "smaller --size or a larger --pixel-arcmin")
     eye = _load_eye(args, args.eye)
     _check_pupil(eye, args.pupil_mm, args.eye)
     from vrr.optics.psf import psf as eye_psf
@@ -148,6 +186,8 @@ def _cmd_eye(args):
 
 
 def _size(nbytes) -> str:
+    if nbytes >= 2**40:
+        return f"{nbytes / 2**40:.3g} TiB"
     return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
 
 
@@ -179,19 +219,50 @@ class _Progress:
         sys.stderr.flush()
 
 
+#: The rendering options of ``vrr simulate`` and the method option (vrr.methods) each one sets.
+_RENDER_FLAGS = {"--step-d": "step_d", "--tile-px": "tile_px",
+                 "--max-memory-gb": "max_memory_bytes"}
+
+#: The slice step ``vrr simulate`` uses when none is given (the engine's default).
+_DEFAULT_STEP_D = 0.125
+
+
+def _check_render_options(args):
+    """Refuse the rendering options that the method or optics asked for would not use."""
+    from vrr.methods import method_options
+
+    takes = method_options(args.method)
+    unused = [flag for flag, option in _RENDER_FLAGS.items()
+              if getattr(args, flag[2:].replace("-", "_")) is not None and option not in takes]
+    if unused:
+        it = "it" if len(unused) == 1 else "them"
+        raise VrrInputError(f"{', '.join(unused)}: --method {args.method} does not use {it}; "
+                            f"drop {it}")
+    if args.quality is not None:
+        if args.method != "slices" or args.optics != "eye":
+            raise VrrInputError("--quality: the presets are for --method slices with eye optics; "
+                                f"drop it (or --method {args.method}, --optics {args.optics})")
+        if args.step_d is not None:
+            raise VrrInputError("--quality sets the slice step itself; drop --step-d "
+                                "(or --quality)")
+
+
 def _cmd_simulate(args):
     from vrr.files import check_output
-    from vrr.methods.slices import simulate
-    from vrr.scenes.io import write_image
-    from vrr.scenes.scene import load_scene
 
     inputs = [args.scene, args.depth, args.disparity, args.eye]
     inputs = [p for p in inputs if p and not str(p).startswith("demo:")]
+    # Everything that can be checked without the scene is, before it is loaded.
     out = check_output(args.out, force=args.force, inputs=inputs)
     suffix = out.suffix.lower()
     if suffix not in (".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"):
         raise VrrInputError(f"--out {out}: unknown image type {suffix!r}; use .exr (linear) or "
                             ".png, .jpg, .tif (display-encoded)")
+    _check_render_options(args)
+    from vrr.methods.slices import check_blur, simulate
+    from vrr.scenes.io import write_image
+    from vrr.scenes.scene import load_scene
+
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
@@ -202,25 +273,21 @@ def _cmd_simulate(args):
     per_px = 10 * scene.rgb.itemsize * scene.rgb.shape[2]  # with a margin
     resident = scene.rgb.nbytes * 2 + scene.depth_m.size * 12  # scene, output, defocus map
     tile = args.tile_px
-    if tile is None and scene.depth_m.size * per_px + resident > budget:
+    if scene.depth_m.size * per_px + resident > budget:
         room = budget - resident
         if room <= 0:
             raise VrrInputError(
                 f"--max-memory-gb: this {scene.rgb.shape[1]}×{scene.rgb.shape[0]} scene needs "
                 f"{_size(resident)} just to hold it and its result, over the budget of "
                 f"{_size(budget)}; raise --max-memory-gb or use a smaller image")
-        tile = max(64, int(math.sqrt(room / per_px) / 2))  # the tile with its margins fits
+        if tile is None and args.method == "slices":
+            tile = max(64, int(math.sqrt(room / per_px) / 2))  # the tile with its margins fits
     frame = resident
-    explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
+    explain = _explainer() if args.explain else None
     progress = None if args.quiet else _Progress(f"vrr simulate ({args.method})")
-    if args.quality is not None and (args.step_d is not None or args.method != "slices"
-                                     or args.optics != "eye"):
-        raise VrrInputError("--quality sets the slice step itself and applies to the eye's "
-                            "slices method; drop --step-d (or --quality)")
-    if args.step_d is None:
-        args.step_d = 0.125
+    step_d = _DEFAULT_STEP_D if args.step_d is None else args.step_d
     if args.method == "slices" and args.optics == "eye":
-        image = simulate(scene, optics, step_d=args.step_d, max_memory_bytes=budget - frame,
+        image = simulate(scene, optics, step_d=step_d, max_memory_bytes=budget - frame,
                          explain=explain, tile_px=tile, quality=args.quality,
                          wavelengths_per_channel=optics.wavelengths_per_channel,
                          progress=progress)
@@ -229,9 +296,11 @@ def _cmd_simulate(args):
 
         options = {"explain": explain, "progress": progress}
         if args.method == "slices":
-            options.update(step_d=args.step_d, max_memory_bytes=budget - frame, tile_px=tile)
-        elif args.step_d != 0.125 and args.method in ("potmesil", "rokita"):
-            options.update(step_d=args.step_d)
+            options.update(step_d=step_d, max_memory_bytes=budget - frame, tile_px=tile)
+        else:  # the other methods' own checks do not weigh the blur against the frame
+            check_blur(scene, optics, max_memory_bytes=budget - frame)
+            if args.step_d is not None:  # potmesil, rokita (others are refused above)
+                options.update(step_d=args.step_d)
         image = render(scene, optics, method=args.method, **options)
     write_image(out, image, force=args.force, inputs=inputs)
     if args.explain:
@@ -287,10 +356,12 @@ def _add_scene_optics(p):
     g = p.add_argument_group("scene")
     g.add_argument("--scene", required=True, metavar="SCENE",
                    help="EXR with R,G,B,Z; an image with --depth or --disparity; "
-                        "or demo:motorcycle")
+                        "or demo:motorcycle. Depths nearer than "
+                        f"{MIN_DEPTH_M * 100:g} cm are refused (nothing an eye sees is that "
+                        "close: a unit slip)")
     g.add_argument("--depth", metavar="FILE", help="depth map in metres (EXR, TIFF, PNG, .npy)")
     g.add_argument("--depth-scale-m", type=_number("positive"), metavar="S",
-                   help="metres per count of an integer depth map")
+                   help="metres per count of an integer depth map (0.001 for millimetres)")
     g.add_argument("--disparity", metavar="FILE", help="disparity map in pixels")
     g.add_argument("--baseline-mm", type=_number("positive"), metavar="B",
                    help="stereo baseline, mm (with --disparity)")
@@ -302,19 +373,27 @@ def _add_scene_optics(p):
                    help="horizontal field of view, degrees")
     g = p.add_argument_group("eye")
     _add_eye_options(g)
-    g.add_argument("--pupil-mm", type=_number("positive"), metavar="P",
-                   help="pupil diameter, mm (required for eye optics)")
+    g.add_argument("--pupil-mm", type=_pupil_mm, metavar="P",
+                   help=f"pupil diameter, mm ({_PUPIL_HELP}; required for eye optics)")
     focus = g.add_mutually_exclusive_group()
     focus.add_argument("--focus-m", type=_number("positive", allow_inf=True), metavar="M",
-                       help="fixated distance, metres (inf allowed): the eye accommodates; "
-                            "for a thin lens, its focus distance")
-    focus.add_argument("--accommodation-d", type=_number("nonnegative"), metavar="A",
-                       help="accommodation, diopters (no best-focus search)")
+                       help="fixated distance, metres (inf allowed): the eye accommodates, "
+                            "clamped to its amplitude with a warning when it cannot reach it; "
+                            f"an eye fixates no nearer than {MIN_FIXATION_M:g} m. For a thin "
+                            "lens, its focus distance")
+    focus.add_argument("--accommodation-d", metavar="A",
+                       type=_number("nonnegative", maximum=MAX_ACCOMMODATION_D, unit="D",
+                                    why=_NO_EYE),
+                       help="accommodation, diopters (no best-focus search; at most "
+                            f"{MAX_ACCOMMODATION_D:g})")
     amp = g.add_mutually_exclusive_group()
     amp.add_argument("--age", type=_number("nonnegative"), metavar="Y",
-                     help="age, years: amplitude of accommodation 18.5 − 0.3·age D")
-    amp.add_argument("--accommodation-max-d", type=_number("nonnegative"), metavar="X",
-                     help="amplitude of accommodation, diopters (default 10, or the file's age)")
+                     help="age, years (0–120): amplitude of accommodation 18.5 − 0.3·age D")
+    amp.add_argument("--accommodation-max-d", metavar="X",
+                     type=_number("nonnegative", maximum=MAX_ACCOMMODATION_D, unit="D",
+                                  why=_NO_EYE),
+                     help="amplitude of accommodation, diopters (default 10, or the file's age; "
+                          f"at most {MAX_ACCOMMODATION_D:g})")
     g.add_argument("--correct", action="store_true",
                    help="the eye wears its ideal sphero-cylindrical correction")
     g.add_argument("--no-lca", action="store_true", help="no longitudinal chromatic aberration")
@@ -325,8 +404,10 @@ def _add_scene_optics(p):
     g = p.add_argument_group("camera (instead of an eye)")
     g.add_argument("--optics", choices=("eye", "thinlens"), default="eye",
                    help="a measured eye (default) or a thin-lens camera")
-    g.add_argument("--aperture-mm", type=_number("positive"), metavar="A",
-                   help="thin-lens aperture diameter, mm")
+    g.add_argument("--aperture-mm", metavar="A",
+                   type=_number("positive", maximum=MAX_APERTURE_MM, unit="mm",
+                                why="no camera lens is a metre across"),
+                   help=f"thin-lens aperture diameter, mm (at most {MAX_APERTURE_MM:g})")
     g.add_argument("--idf", choices=("disc", "gaussian", "airy"),
                    help="thin lens: intensity distribution across the circle of confusion "
                         "(default disc)")
@@ -342,17 +423,24 @@ def _add_simulate(sub):
                    default="slices",
                    help="slices (default: blurring by discrete depth), the survey's potmesil, "
                         "rokita, shinya, or the slow ground-truth reference")
-    g.add_argument("--step-d", type=_number("positive"), metavar="S",
-                   help="slice spacing, diopters (default 0.125)")
+    g.add_argument("--step-d", metavar="S",
+                   type=_number("positive", maximum=MAX_STEP_D, unit="D",
+                                why="slices farther apart blur each plane with kernels that far "
+                                    "off"),
+                   help=f"slice spacing, diopters (default 0.125, at most {MAX_STEP_D:g}); "
+                        "--method slices, potmesil and rokita")
     g.add_argument("--quality", choices=("draft", "standard", "high"),
                    help="a preset on the measured accuracy–time front (docs/accuracy.md): "
                         "slice step, kernel crop, wavelengths; --explain shows its expected "
                         "error")
     g.add_argument("--max-memory-gb", type=_number("positive"), metavar="G",
-                   help="memory budget, GiB (default: half the available memory)")
+                   help="memory budget of --method slices, GiB (default: half the available "
+                        "memory). A scene whose kernels cannot fit the budget, or whose blur is "
+                        f"more than {MAX_BLUR_FRAMES}× the frame's larger side, is refused "
+                        "before any work")
     g.add_argument("--tile-px", type=_count, metavar="T",
                    help="render in tiles of T×T pixels (default: only when the memory budget "
-                        "needs it)")
+                        "needs it; --method slices)")
     g.add_argument("--explain", action="store_true",
                    help="print the plan: eye state, slices used and skipped, PSF sizes")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -365,25 +453,31 @@ def _add_simulate(sub):
 
 def _cmd_compare(args):
     from vrr.files import check_output
-    from vrr.methods import METHODS
-    from vrr.methods.compare import compare, figure
-    from vrr.scenes.scene import load_scene
 
     inputs = [p for p in (args.scene, args.depth, args.disparity, args.eye)
               if p and not str(p).startswith("demo:")]
+    # Everything that can be checked without the scene is, before it is loaded (and before
+    # matplotlib is imported).
     out = check_output(args.out, force=args.force, inputs=inputs)
     if out.suffix.lower() != ".png":
         raise VrrInputError(f"--out {out}: the figure is a PNG; use a .png name")
+    from vrr.methods import METHODS
+
     names = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in names if m not in METHODS or m == "reference"]
     if not names or bad:
         raise VrrInputError(f"--methods {args.methods!r}: give a comma-separated list of "
                             f"{', '.join(m for m in METHODS if m != 'reference')}")
+    from vrr.methods.compare import compare, figure
+    from vrr.methods.slices import check_blur
+    from vrr.scenes.scene import load_scene
+
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
     optics = _simulation_optics(args)
-    explain = (lambda line: print(line, file=sys.stderr)) if args.explain else None
+    check_blur(scene, optics)
+    explain = _explainer() if args.explain else None
     result = compare(scene, optics, methods=names, reference=not args.no_reference,
                      n_pupil=args.n_pupil, explain=explain)
     print(result.table())
@@ -414,14 +508,15 @@ def _add_compare(sub):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="vrr", description="Vision-realistic rendering: what this eye sees.")
+    parser.add_argument("--version", action="version", version=f"vrr {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("psf", help="write an eye's PSF as an N×N .npy array",
                        description="Write the PSF (sum 1, centre at N//2) of an eye as .npy.")
     _add_eye_options(p)
-    p.add_argument("--pupil-mm", type=_number("positive"), required=True, metavar="P",
-                   help="pupil diameter, mm")
+    p.add_argument("--pupil-mm", type=_pupil_mm, required=True, metavar="P",
+                   help=f"pupil diameter, mm ({_PUPIL_HELP})")
     p.add_argument("--wavelength-nm", type=_number("positive"), required=True, metavar="W",
                    help="wavelength, nm")
     p.add_argument("--defocus-d", type=_number("any"), default=0.0, metavar="D",
@@ -458,39 +553,137 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Warnings printed in this run (each is printed once; ``--explain`` does not repeat them).
+_shown: set = set()
+
+#: The flags of the command being run (messages name them instead of API parameters).
+_flags: set = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"vrr: warning: {message}", file=sys.stderr)
+    text = _one_line(message)
+    if text in _shown:
+        return
+    _shown.add(text)
+    print(f"vrr: warning: {_name_flags(text, _flags)}", file=sys.stderr)
+
+
+def _explainer():
+    """``--explain``'s printer: the plan on stderr, less what says nothing (a range with no
+    empty slice) and the lines a warning has just printed."""
+
+    def explain(line):
+        text = _one_line(line)
+        if text.startswith("skipped no slice") or text in _shown:
+            return
+        print(line, file=sys.stderr)
+
+    return explain
+
+
+#: API parameters whose command-line flag is not ``--`` + the name with dashes.
+_FLAG_OF = {"max_memory_bytes": "--max-memory-gb", "age_years": "--age"}
+
+
+def _one_line(message: str) -> str:
+    """A message on one line: the whitespace of embedded newlines (libraries') collapsed."""
+    return " ".join(str(message).split())
+
+
+def _name_flags(message: str, flags) -> str:
+    """Say ``--pupil-mm`` where the API said `pupil_mm`, for the flags of this command."""
+    import re
+
+    def flag(match):
+        name = match.group(1)
+        f = _FLAG_OF.get(name, "--" + name.replace("_", "-"))
+        return f if f in flags else match.group(0)
+
+    message = re.sub(r"`(--[a-z][a-z0-9-]*)`", r"\1", message)
+    return re.sub(r"`([A-Za-z_][A-Za-z0-9_]*)`", flag, message)
+
+
+def _usage(parser) -> str:
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return (f"usage: vrr [--version] COMMAND [options]\n"
+            f"commands: {', '.join(sub.choices)}\n"
+            "  vrr COMMAND --help   that command's options\n"
+            "  vrr --help           what each command does")
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every ``finally`` (temporary files) runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _command_flags(parser, args) -> set:
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command = sub.choices.get(getattr(args, "command", None) or "")
+    return set(command._option_string_actions) if command is not None else set()
 
 
 def main(argv=None) -> int:
+    import signal
+    import threading
+
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
+    _shown.clear()
+    _flags.clear()
+    # SIGTERM (kill, a scheduler's time limit) ends the run as Ctrl-C does: files half written
+    # are removed on the way out (vrr.files.atomic_write).
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
         with warnings.catch_warnings():
             # Here a warning is a message to the user (one line on stderr), never an error.
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
             parser = build_parser()
-            args = parser.parse_args(argv)
-            if not getattr(args, "command", None):
-                parser.print_help(sys.stderr)
+            if not argv:
+                print(_usage(parser), file=sys.stderr)
                 return 2
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as done:  # --help, --version
+                return int(done.code or 0)
+            if not getattr(args, "command", None):
+                print(_usage(parser), file=sys.stderr)
+                return 2
+            _flags.update(_command_flags(parser, args))
             return int(args.func(args) or 0)
     except VrrInputError as exc:
-        print(f"vrr: error: {exc}", file=sys.stderr)
+        print(f"vrr: error: {_name_flags(_one_line(exc), _flags)}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print("vrr: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("vrr: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (`vrr fit … | head`): not an error of ours
         sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (silence the flush at exit)
         return 0
+    except MemoryError as exc:  # an allocation the checks did not foresee: too large a request
+        if debug:
+            raise
+        tiles = (", or a lower --max-memory-gb (the render is then tiled)"
+                 if "--max-memory-gb" in _flags else "")
+        print(f"vrr: error: out of memory ({_one_line(exc)}); ask for less: a smaller image, "
+              f"pupil or blur{tiles}", file=sys.stderr)
+        return 2
     except Exception as exc:  # an internal failure, not the user's
         if debug:
             raise
-        print(f"vrr: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the "
-              "traceback)", file=sys.stderr)
+        print(f"vrr: internal error: {type(exc).__name__}: {_one_line(exc)} (rerun with --debug "
+              "for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 if __name__ == "__main__":
