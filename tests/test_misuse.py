@@ -408,3 +408,19 @@ def test_an_existing_output_is_named_before_any_work(tmp_path, command):
     assert res.stderr == f"vrr: error: {out}: already exists; pass --force to replace it\n"
     assert res.stdout == "False False\n"  # neither the renderers nor the scene were loaded
     assert out.read_bytes() == b"precious"
+
+
+# --- 7. the README's outputs are not committed by accident -------------------------------------
+
+def test_the_readme_outputs_are_ignored_by_git():
+    names = ["myope_sees.png", "my_eye.csv", "seen.png", "shinya.png", "compare.png",
+             "out/seen.png"]
+    try:
+        res = subprocess.run(["git", "check-ignore", *names], capture_output=True, text=True,
+                             cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    except OSError:
+        pytest.skip("git is not installed")
+    if res.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert res.stdout.split() == names
+
