@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -83,29 +84,36 @@ class _Printed:
     text = ""
 
 
+#: File descriptor 2 is the process's: one read at a time redirects it (threads take turns).
+_STDERR_LOCK = threading.Lock()
+
+
 @contextmanager
 def _caught_stderr():
     """Catch what C libraries (libpng: "libpng error: …") print straight onto file descriptor 2
     while OpenImageIO reads, so that a failure is told in vrr's one line. Yields a
     :class:`_Printed` whose ``text`` holds it afterwards; the caller puts it in its message, or
     gives it back to stderr (:func:`_give_back`). Python's own stderr is flushed first; another
-    thread's output during the read is caught too, and given back with the rest."""
+    thread's output during the read is caught too, and given back with the rest. Reads in
+    several threads take turns here (the descriptor is the process's)."""
     printed = _Printed()
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):  # no file descriptor 2 (an embedding host): nothing to catch
-        yield printed
-        return
-    with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 2)
+    with _STDERR_LOCK:
         try:
+            if sys.stderr is not None:
+                sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):  # no file descriptor 2 (an embedding host): no catching
             yield printed
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            sink.seek(0)
-            printed.text = sink.read().decode("utf-8", "replace")
+            return
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield printed
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                sink.seek(0)
+                printed.text = sink.read().decode("utf-8", "replace")
 
 
 def _give_back(printed: _Printed) -> None:
