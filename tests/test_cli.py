@@ -179,8 +179,7 @@ def test_eye_side_mirrors_only_an_eye_of_recorded_side(capsys):
 
 
 def test_eye_side_help_says_an_unknown_side_is_labelled(capsys):
-    with pytest.raises(SystemExit):
-        main(["eye", "--help"])
+    assert main(["eye", "--help"]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "records no side" in out and "not mirrored" in out
 
