@@ -184,3 +184,17 @@ def test_a_figure_with_matplotlib_is_a_png(tmp_path):
     out = tmp_path / "fig.png"
     figure(_tiny_comparison(), out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_vrr_compare_without_matplotlib_says_so_before_rendering(monkeypatch, tmp_path, capsys):
+    from vrr.cli import main
+
+    monkeypatch.setitem(sys.modules, "matplotlib", MagicMock())  # colour-science's stand-in
+    monkeypatch.setitem(sys.modules, "matplotlib.pyplot", MagicMock())
+    rendered = []
+    monkeypatch.setattr("vrr.methods.compare.compare", lambda *a, **k: rendered.append(1))
+    code = main(["compare", "--scene", "demo:motorcycle", "--optics", "thinlens",
+                 "--aperture-mm", "8", "--focus-m", "2.5", "--out", str(tmp_path / "c.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and 'pip install "vrr[figures]"' in err
+    assert not rendered

@@ -170,9 +170,11 @@ def _cmd_compare(args):
     if not names or bad:
         raise VrrInputError(f"--methods {args.methods!r}: give a comma-separated list of "
                             f"{', '.join(m for m in METHODS if m != 'reference')}")
-    from vrr.methods.compare import compare, figure
+    from vrr.methods.compare import compare, figure, pyplot
     from vrr.methods.slices import check_blur
     from vrr.scenes.scene import load_scene
+
+    pyplot()  # a real matplotlib, or the line that says what to install, before any rendering
 
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
