@@ -33,7 +33,7 @@ from vrr.methods.common import check_optics, visible_scene
 from vrr.methods.quality import describe, preset
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
-from vrr.optics.psf import ARCMIN, DEFAULT_MAX_MEMORY_BYTES, _buffer_bytes, _plan
+from vrr.optics.psf import ARCMIN, DEFAULT_MAX_MEMORY_BYTES
 from vrr.scenes.scene import Scene, check_near_depth
 
 #: A slice's PSF work above which a render is warned to be slow: the FFT buffers of one PSF times
@@ -104,12 +104,8 @@ def check_blur(scene, optics, *, step_d=None, max_memory_bytes=None, defocus_d=N
                 f"of view (`fov_deg`) and the depth unit (`depth_scale_m`), or use {where}")
         need, psf_bytes = 8.0 * n * n * channels, 0.0
         if eye:
-            b = bank.bank
-            for k in {int(np.argmin(b.wavelengths_nm)), int(np.argmax(b.wavelengths_nm))}:
-                L, dx, q, P, h = _plan(b.coefficients[k], b.pupil_mm, b.wavelengths_nm[k],
-                                       b.pixel_arcmin, n, d, b.integrate, math.inf)
-                psf_bytes = max(psf_bytes, _buffer_bytes(P, 2 * h + 1))
-            need = psf_bytes + 3.0 * 8 * n * n * b.wavelengths_nm.size + 4.0 * n * n * channels
+            psf_bytes = bank.buffer_bytes(d, n)
+            need = psf_bytes + 3.0 * 8 * n * n * bank.wavelengths_nm.size + 4.0 * n * n * channels
         if need > budget:
             raise VrrInputError(
                 f"the kernels at {here} need about {_bytes(need)} ({n}×{n} px"

@@ -720,6 +720,14 @@ class KernelBank:
                                  pixel_arcmin=b.pixel_arcmin, defocus_d=defocus_d,
                                  margin=TAIL_MARGIN) for w, c in self._ends)
 
+    def buffer_bytes(self, defocus_d, size) -> float:
+        """Bytes of FFT buffers one PSF of ``size`` pixels at ``defocus_d`` (D) holds at a time,
+        the larger of the spectrum's two ends (what a render must have room for per slice)."""
+        b = self.bank
+        return max(float(_buffer_bytes(plan[3], 2 * plan[4] + 1)) for plan in (
+            _plan(c, b.pupil_mm, w, b.pixel_arcmin, int(size), float(defocus_d), b.integrate,
+                  math.inf) for w, c in self._ends))
+
     def kernels(self, defocus_d) -> np.ndarray:
         """Every channel's kernel at ``defocus_d`` (D): float32, (channels, n, n), each sum 1."""
         key = round(float(defocus_d), 9)
