@@ -2,11 +2,11 @@
 
 import json
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import without_blocking
 
 from vrr.errors import VrrInputError
 from vrr.wavefront.coefficients import (
@@ -514,26 +514,6 @@ def test_folder_instead_of_file(tmp_path):
     assert "folder" in _error(tmp_path)
 
 
-def _without_blocking(call, path):
-    """Run ``call(path)`` in a thread; fail (after unblocking it) if it waits on the FIFO."""
-    box = {}
-
-    def target():
-        try:
-            box["result"] = call(path)
-        except Exception as exc:  # handed back to the test
-            box["error"] = exc
-
-    thread = threading.Thread(target=target, daemon=True)
-    thread.start()
-    thread.join(10)
-    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
-        os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
-        thread.join(10)
-        pytest.fail(f"reading {path} blocked (a FIFO must be refused, not read)")
-    return box
-
-
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
 def test_fifo_is_refused_at_once(tmp_path):
     from vrr.optics.eye import Eye
@@ -541,7 +521,7 @@ def test_fifo_is_refused_at_once(tmp_path):
     fifo = tmp_path / "eye.csv"
     os.mkfifo(fifo)
     for call in (read_coefficients, Eye.from_file):
-        error = _without_blocking(call, fifo).get("error")
+        error = without_blocking(call, fifo).get("error")
         assert isinstance(error, VrrInputError), error
         message = str(error)
         assert str(fifo) in message and "FIFO" in message and "regular file" in message

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import without_blocking
 
 from vrr.cli.main import main
 from vrr.optics.eye import Eye
@@ -205,22 +206,13 @@ def test_console_script_runs_and_exits_2_without_traceback(tmp_path):
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this system")
 def test_eye_file_that_is_a_fifo_is_refused_at_once(tmp_path, capsys):
-    import threading
-
     fifo = tmp_path / "eye.csv"
     os.mkfifo(fifo)
-    box = {}
-    thread = threading.Thread(target=lambda: box.update(code=main(
-        ["eye", str(fifo), "--pupil-mm", "6", "--eye-pupil-mm", "6",
-         "--eye-wavelength-nm", "550"])), daemon=True)
-    thread.start()
-    thread.join(10)
-    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
-        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
-        thread.join(10)
-        pytest.fail("vrr eye blocked on a FIFO")
+    box = without_blocking(lambda path: main(["eye", str(path), "--pupil-mm", "6",
+                                              "--eye-pupil-mm", "6", "--eye-wavelength-nm",
+                                              "550"]), fifo)
     _, err = capsys.readouterr()
-    assert box["code"] == 2 and err.count("\n") == 1 and "FIFO" in err and str(fifo) in err
+    assert box["result"] == 2 and err.count("\n") == 1 and "FIFO" in err and str(fifo) in err
 
 
 def test_eye_bare_list_over_the_cap_is_one_line_exit_2(tmp_path, capsys):

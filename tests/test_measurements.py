@@ -1,11 +1,11 @@
 """Measurement readers: wavefront maps, slope and spot tables, Zemax listings, every bad file."""
 
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import without_blocking
 
 from vrr.errors import VrrInputError
 from vrr.wavefront.coefficients import read_zemax_zernike
@@ -363,21 +363,8 @@ def test_missing_file_and_folder(tmp_path, kind):
 def test_fifo_is_refused_at_once(tmp_path, kind):
     fifo = tmp_path / "scan.csv"
     os.mkfifo(fifo)
-    box = {}
-
-    def target():
-        try:
-            read_measurement(fifo, kind=kind, sample_mm=1.0 if kind == "map" else None)
-        except Exception as exc:  # handed back to the test
-            box["error"] = exc
-
-    thread = threading.Thread(target=target, daemon=True)
-    thread.start()
-    thread.join(10)
-    if thread.is_alive():  # blocked opening the FIFO: give it a writer that closes at once
-        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
-        thread.join(10)
-        pytest.fail("reading a FIFO blocked; it must be refused")
+    box = without_blocking(lambda path: read_measurement(
+        path, kind=kind, sample_mm=1.0 if kind == "map" else None), fifo)
     message = str(box.get("error"))
     assert isinstance(box.get("error"), VrrInputError), message
     assert str(fifo) in message and "FIFO" in message and "\n" not in message
