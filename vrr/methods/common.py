@@ -41,23 +41,6 @@ def step_option(step_d, optics: Optics, pitch: float) -> float:
     return check_number(step_d, "step_d", "diopters (or None)")
 
 
-def fraction_option(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if not 0 < v <= 1:
-        raise VrrInputError(f"`{name}` must be a fraction in (0, 1]; got {value!r}")
-    return v
-
-
-def count_option(value, name: str) -> int:
-    ok = isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1
-    if not ok:
-        raise VrrInputError(f"`{name}` must be a whole number ≥ 1; got {value!r}")
-    return int(value)
-
-
 def clip_to_input(image: np.ndarray, colour: np.ndarray) -> np.ndarray:
     """Clip (C, H, W) ``image`` to each channel's range in ``colour`` (C, H, W): FFT round-off.
 

@@ -51,13 +51,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from vrr.checks import fraction
 from vrr.engine import blur
 from vrr.engine.slicing import plan_slices
 from vrr.methods.common import (
     check_callables,
     check_optics,
     clip_to_input,
-    fraction_option,
     step_option,
     to_image,
     visible_scene,
@@ -92,7 +92,7 @@ def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers:
     s = visible_scene(scene)
     check_optics(optics)
     check_callables(explain=explain, progress=progress)
-    energy = fraction_option(crop_energy, "crop_energy")
+    energy = fraction(crop_energy, "crop_energy")
     pitch = s.pixel_pitch_rad
     step = step_option(step_d, optics, pitch)
     height, width, channels = s.rgb.shape

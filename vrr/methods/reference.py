@@ -95,7 +95,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from vrr.checks import callables, choice, count
+from vrr.checks import callables, choice, count, number
 from vrr.checks import seed as check_seed
 from vrr.errors import VrrInputError
 from vrr.methods.common import check_optics
@@ -275,16 +275,8 @@ def thin_lens(layers, *, aperture_mm, focus_m, n_pupil=256, interpolation="neare
     """
     _check_common(interpolation, progress, explain, seed)
     stack = _as_layered(layers, explain)
-    try:
-        ap, f = float(aperture_mm), float(focus_m)
-    except (TypeError, ValueError):
-        ap = f = float("nan")
-    if not (math.isfinite(ap) and ap > 0):
-        raise VrrInputError(f"`aperture_mm` must be a positive diameter in mm; got "
-                            f"{aperture_mm!r}")
-    if not f > 0:
-        raise VrrInputError(f"`focus_m` must be a positive distance in metres or inf; got "
-                            f"{focus_m!r}")
+    ap = number(aperture_mm, "aperture_mm", "mm")
+    f = number(focus_m, "focus_m", "metres", allow_inf=True)
     n = count(n_pupil, "n_pupil")
     focus_d = 0.0 if math.isinf(f) else 1.0 / f
     rays = lens_rays(n, aperture_mm=ap, channels=stack.channels, seed=seed)

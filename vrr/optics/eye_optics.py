@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vrr.checks import finite, number
+from vrr.checks import as_float, finite, number
 from vrr.color import (
     CHANNEL_WAVELENGTHS_NM,
     channel_wavelengths,
@@ -57,12 +57,7 @@ def prepare_eye(eye: Eye | None, *, pupil_mm, channels, focus_m=None, accommodat
     eye = Eye.aberration_free() if eye is None else eye
     if not isinstance(eye, Eye):
         raise VrrInputError(f"`eye` must be a vrr.Eye or None; got {type(eye).__name__}")
-    try:
-        p = float(pupil_mm)
-    except (TypeError, ValueError):
-        p = float("nan")
-    if not (math.isfinite(p) and p > 0):
-        raise VrrInputError(f"`pupil_mm` must be a positive diameter in mm; got {pupil_mm!r}")
+    p = number(pupil_mm, "pupil_mm", "mm")
     if not math.isinf(eye.pupil_mm) and p > eye.pupil_mm * (1 + 1e-12):
         raise VrrInputError(f"`pupil_mm` must not exceed the measured pupil "
                             f"({eye.pupil_mm:g} mm); got {p:g}")
@@ -74,10 +69,7 @@ def prepare_eye(eye: Eye | None, *, pupil_mm, channels, focus_m=None, accommodat
     a, bf, amp = eye_state(eye, pupil_mm=p, focus_m=focus_m, accommodation_d=accommodation_d,
                            age_years=age_years, accommodation_max_d=accommodation_max_d)
     if monochromatic_nm is not None:
-        try:
-            w = float(monochromatic_nm)
-        except (TypeError, ValueError):
-            w = float("nan")
+        w = as_float(monochromatic_nm)
         if not (math.isfinite(w) and 380 <= w <= 780):
             raise VrrInputError(
                 f"`monochromatic_nm` must be within 380–780 nm; got {monochromatic_nm!r}")

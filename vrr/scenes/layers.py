@@ -197,7 +197,7 @@ class LayeredScene:
                     f"every layer must match layer 0 ({shape[1]}×{shape[0]}×{channels})")
         _check_order(layers)
         self.layers = layers
-        pitch = _positive_pitch(self.pixel_pitch_rad)
+        pitch = check_number(self.pixel_pitch_rad, "pixel_pitch_rad", "radians")
         self.pixel_pitch_rad = pitch
         if self.encoding not in color.ENCODINGS:
             raise VrrInputError(f"`encoding` must be one of {', '.join(color.ENCODINGS)}; "
@@ -315,10 +315,6 @@ class LayeredScene:
                 from None
         except VrrInputError as exc:
             raise VrrInputError(f"{path}: {exc}") from None
-
-
-def _positive_pitch(value) -> float:
-    return check_number(value, "pixel_pitch_rad", "radians")
 
 
 def _check_order(layers) -> None:
