@@ -28,12 +28,6 @@ def check_optics(optics) -> Optics:
     return optics
 
 
-def check_callables(**fns) -> None:
-    for name, fn in fns.items():
-        if fn is not None and not callable(fn):
-            raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
-
-
 def step_option(step_d, optics: Optics, pitch: float) -> float:
     """The defocus bin width, D: ``step_d`` checked, or the optics' default at this pitch."""
     if step_d is None:

@@ -51,11 +51,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from vrr.checks import fraction
+from vrr.checks import callables, fraction
 from vrr.engine import blur
 from vrr.engine.slicing import plan_slices
 from vrr.methods.common import (
-    check_callables,
     check_optics,
     clip_to_input,
     step_option,
@@ -91,7 +90,7 @@ def potmesil(scene, optics, *, step_d=None, crop_energy: float = 0.999, workers:
     """
     s = visible_scene(scene)
     check_optics(optics)
-    check_callables(explain=explain, progress=progress)
+    callables(explain=explain, progress=progress)
     energy = fraction(crop_energy, "crop_energy")
     pitch = s.pixel_pitch_rad
     step = step_option(step_d, optics, pitch)

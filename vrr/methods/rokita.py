@@ -70,10 +70,9 @@ from collections.abc import Callable
 import numpy as np
 from scipy.ndimage import correlate1d
 
-from vrr.checks import number
+from vrr.checks import callables, number
 from vrr.engine.slicing import plan_slices
 from vrr.methods.common import (
-    check_callables,
     check_optics,
     clip_to_input,
     step_option,
@@ -164,7 +163,7 @@ def rokita(scene, optics, *, step_d=None, explain: Callable | None = None,
     """
     s = visible_scene(scene)
     check_optics(optics)
-    check_callables(explain=explain, progress=progress)
+    callables(explain=explain, progress=progress)
     pitch = s.pixel_pitch_rad
     step = step_option(step_d, optics, pitch)
     height, width, channels = s.rgb.shape

@@ -55,9 +55,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from vrr.checks import count
+from vrr.checks import callables, count
 from vrr.errors import VrrInputError
-from vrr.methods.common import check_callables, check_optics, to_image, visible_scene
+from vrr.methods.common import check_optics, to_image, visible_scene
 
 #: Default number of lens-direction slots per pixel (the survey's RDBs hold tens of rays).
 DEFAULT_SLOTS = 48
@@ -88,7 +88,7 @@ def shinya(scene, optics, *, n_slots: int = DEFAULT_SLOTS, seed: int = 0,
     """
     s = visible_scene(scene)
     check_optics(optics)
-    check_callables(explain=explain, progress=progress)
+    callables(explain=explain, progress=progress)
     n = count(n_slots, "n_slots")
     if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
         raise VrrInputError(f"`seed` must be a whole number ≥ 0; got {seed!r}")
