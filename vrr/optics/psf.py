@@ -41,6 +41,7 @@ import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import scipy.fft as sfft
@@ -795,3 +796,35 @@ def psf(eye, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=
                                  sce_rho=rho, view=view, integrate=integrate,
                                  max_memory_bytes=max_memory_bytes, return_energy=return_energy,
                                  workers=workers, precision=precision)
+
+
+class SamplingPlan(NamedTuple):
+    """The grid the sampling rules choose for one PSF (module notes).
+
+    ``period_px``: the PSF's period L, whole output pixels (≥ the window); ``pupil_spacing_mm``:
+    the pupil sample spacing dx, mm (λ/dx is L pixels); ``fine_factor``: q fine samples per pixel
+    of the pixel-integrated route; ``fine_px``: P = q·L, the fine grid's side; ``half_width``: h,
+    the pupil grid is 2h + 1 samples across.
+    """
+
+    period_px: int
+    pupil_spacing_mm: float
+    fine_factor: int
+    fine_px: int
+    half_width: int
+
+
+def sampling_plan(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, size,
+                  defocus_d=0.0, integrate=True, max_memory_bytes=None) -> SamplingPlan:
+    """The :class:`SamplingPlan` of the PSF :func:`psf_from_coefficients` would compute for these
+    arguments (same units), or the :class:`~vrr.errors.SamplingError` it would raise."""
+    c = np.ascontiguousarray(coefficients_um, dtype=float).ravel()
+    return SamplingPlan(*_plan(c, float(pupil_mm), float(wavelength_nm), float(pixel_arcmin),
+                               int(size), float(defocus_d), bool(integrate), max_memory_bytes))
+
+
+def pixel_box_matrix(fine_px: int, period_px: int, size: int, dtype=np.float64) -> np.ndarray:
+    """The pixel integration as a matrix: ``B @ I @ B.T`` box-integrates a ``fine_px``-periodic
+    intensity I over each of ``size`` output pixels (``period_px`` of them per period) and
+    samples it at their centres, exactly (the OTF times the pixel's sinc)."""
+    return _box_matrix(int(fine_px), int(period_px), int(size), dtype)
