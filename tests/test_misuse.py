@@ -424,3 +424,28 @@ def test_the_readme_outputs_are_ignored_by_git():
         pytest.skip("not a git checkout")
     assert res.stdout.split() == names
 
+
+
+@pytest.mark.parametrize("command", ["eye", "psf"])
+def test_coefficients_beyond_any_eye_are_refused_not_overflowed(tmp_path, capsys, command):
+    # 1e308 µm of defocus overflowed the best-focus search: "cannot convert float NaN to integer"
+    eye = tmp_path / "eye.txt"
+    eye.write_text("0\n0\n0\n0\n1e308\n")
+    given = ["--eye-pupil-mm", "6", "--eye-wavelength-nm", "550", "--pupil-mm", "4"]
+    argv = ["eye", str(eye), *given] if command == "eye" else [
+        "psf", "--eye", str(eye), *given, "--wavelength-nm", "550", "--pixel-arcmin", "1",
+        "--size", "33", "--out", str(tmp_path / "p.npy")]
+    err = refused(capsys, *argv)
+    assert "j = 4" in err and "units" in err
+
+
+def test_a_defocus_beyond_any_depth_is_refused(tmp_path, capsys):
+    from vrr.optics.psf import psf_from_coefficients
+
+    err = refused(capsys, "psf", "--pupil-mm", "4", "--wavelength-nm", "550",
+                  "--pixel-arcmin", "1", "--size", "33", "--defocus-d", "1e308",
+                  "--out", str(tmp_path / "p.npy"))
+    assert "--defocus-d" in err
+    with pytest.raises(VrrInputError, match="coefficients_um"):
+        psf_from_coefficients([0, 0, 0, 0, 1e308], pupil_mm=4.0, wavelength_nm=550.0,
+                              pixel_arcmin=1.0, size=33)

@@ -39,6 +39,14 @@ MIN_FIXATION_M = 1.0 / MAX_ACCOMMODATION_D
 #: (millimetres read as metres: ``--depth-scale-m``) or a broken depth map.
 MIN_DEPTH_M = 0.01
 
+#: Largest Zernike coefficient, µm (10 mm of RMS wavefront). A −20 D eye over 8 mm has a defocus
+#: coefficient of about 46 µm; beyond this bound a value is a unit slip (nm or waves read as µm)
+#: and its phase would overflow the PSF's arithmetic.
+MAX_COEFFICIENT_UM = 1e4
+
+#: Largest added defocus, diopters: as much as the nearest depth (1 cm) adds.
+MAX_DEFOCUS_D = 1.0 / MIN_DEPTH_M
+
 #: Widest slice spacing of blurring by discrete depth, diopters. A plane between two slices is
 #: blurred with a mix of their kernels; 1 D apart, that is already a coarse preview (the default
 #: is 1/8 D, the presets 1/16 to 1/4 D).

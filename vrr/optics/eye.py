@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vrr.checks import MAX_COEFFICIENT_UM
 from vrr.errors import VrrInputError
 from vrr.optics.chromatic import lca_defocus_d
 from vrr.optics.focus import (
@@ -79,6 +80,12 @@ class Eye:
         if not np.all(np.isfinite(c)):
             raise VrrInputError(
                 f"{self._label()}coefficients must be finite µm values; got NaN/inf")
+        big = np.flatnonzero(np.abs(c) > MAX_COEFFICIENT_UM)
+        if big.size:
+            raise VrrInputError(
+                f"{self._label()}coefficient j = {big[0]} is {c[big[0]]:g} µm, beyond "
+                f"{MAX_COEFFICIENT_UM:g} µm (10 mm of wavefront): no eye has that; check the "
+                "file's units (µm, not nm or waves)")
         c.setflags(write=False)
         object.__setattr__(self, "coefficients_um", c)
         p = float(self.pupil_mm)

@@ -46,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.fft as sfft
 
+from vrr.checks import MAX_COEFFICIENT_UM, MAX_DEFOCUS_D
 from vrr.checks import number as check_number
 from vrr.errors import SamplingError, VrrInputError
 from vrr.optics import stiles_crawford
@@ -306,6 +307,9 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     c = np.ascontiguousarray(coefficients_um, dtype=float).ravel()
     if not np.all(np.isfinite(c)):
         raise VrrInputError("`coefficients_um` must be finite numbers (µm); got NaN or inf")
+    if np.any(np.abs(c) > MAX_COEFFICIENT_UM):
+        raise VrrInputError(f"`coefficients_um` must be within ±{MAX_COEFFICIENT_UM:g} µm (10 mm "
+                            f"of wavefront); got {float(np.max(np.abs(c))):g}")
     pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
     wavelength_nm = check_number(wavelength_nm, "wavelength_nm", "nm")
     pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
@@ -337,6 +341,9 @@ def _checked_defocus(defocus_d):
     dd = np.asarray(defocus_d, dtype=float)
     if not np.all(np.isfinite(dd)):
         raise VrrInputError(f"`defocus_d` must be finite diopters; got {defocus_d}")
+    if np.any(np.abs(dd) > MAX_DEFOCUS_D):
+        raise VrrInputError(f"`defocus_d` must be within ±{MAX_DEFOCUS_D:g} D (the vergence of "
+                            f"a point 1 cm away); got {float(np.max(np.abs(dd))):g}")
     return dd
 
 
