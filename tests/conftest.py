@@ -27,3 +27,16 @@ def without_blocking(call, path):
         thread.join(10)
         pytest.fail(f"reading {path} blocked (a FIFO must be refused, not read)")
     return box
+
+
+def write_uint16_png(path, counts):
+    """A one-channel 16-bit PNG of ``counts`` (H×W), the integer depth maps scanners write."""
+    import numpy as np
+    import OpenImageIO as oiio
+
+    counts = np.asarray(counts, dtype=np.uint16)
+    spec = oiio.ImageSpec(counts.shape[1], counts.shape[0], 1, "uint16")
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec)
+    assert out.write_image(counts[:, :, np.newaxis])
+    out.close()

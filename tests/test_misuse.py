@@ -14,8 +14,8 @@ import time
 import zlib
 
 import numpy as np
-import OpenImageIO as oiio
 import pytest
+from conftest import write_uint16_png
 
 from vrr.cli import main
 from vrr.errors import VrrInputError
@@ -135,19 +135,10 @@ def test_an_output_whose_parent_is_a_file(exr, tmp_path, capsys):
 
 # --- 2. scenes whose kernels cannot fit ----------------------------------------------------------
 
-def _uint16_png(path, counts):
-    counts = np.asarray(counts, dtype=np.uint16)
-    spec = oiio.ImageSpec(counts.shape[1], counts.shape[0], 1, "uint16")
-    out = oiio.ImageOutput.create(str(path))
-    assert out.open(str(path), spec)
-    assert out.write_image(counts[:, :, np.newaxis])
-    out.close()
-
-
 def test_millimetre_depths_down_to_2mm_are_refused_at_once(tmp_path, capsys):
     # the audit's hang: 64×48, a 16-bit depth PNG spanning 2 mm–65 m, ran for over 10 minutes
     write_image(tmp_path / "c.png", np.full((48, 64, 3), 0.5, np.float32))
-    _uint16_png(tmp_path / "d.png", np.linspace(2, 65000, 48 * 64).reshape(48, 64))
+    write_uint16_png(tmp_path / "d.png", np.linspace(2, 65000, 48 * 64).reshape(48, 64))
     start = time.perf_counter()
     err = refused(capsys, "simulate", "--scene", tmp_path / "c.png", "--depth",
                   tmp_path / "d.png", "--depth-scale-m", "0.001", "--fov-deg", "40",

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import OpenImageIO as oiio
 import pytest
+from conftest import write_uint16_png
 
 from vrr import color
 from vrr.errors import VrrInputError
@@ -22,15 +23,6 @@ from vrr.scenes.scene import (
 
 def _rng():
     return np.random.default_rng(7)  # fixed seed: reproducible random scenes
-
-
-def _write_uint16_png(path, counts):
-    counts = np.asarray(counts, dtype=np.uint16)
-    spec = oiio.ImageSpec(counts.shape[1], counts.shape[0], 1, "uint16")
-    out = oiio.ImageOutput.create(str(path))
-    assert out.open(str(path), spec)
-    assert out.write_image(counts[:, :, np.newaxis])
-    out.close()
 
 
 def _write_exr(path, pixels, names, attributes=None):
@@ -94,7 +86,7 @@ def test_exr_without_depth_says_how_to_give_one(tmp_path):
 def test_png_with_16bit_png_depth_and_scale(tmp_path):
     srgb_levels = np.array([[[0, 64, 128], [255, 255, 255], [10, 20, 30]]], dtype=np.float32)
     vio.write_image(tmp_path / "c.png", color.decode(srgb_levels / 255, "srgb"))
-    _write_uint16_png(tmp_path / "d.png", [[1000, 2500, 65535]])
+    write_uint16_png(tmp_path / "d.png", [[1000, 2500, 65535]])
     scene = load_scene(tmp_path / "c.png", depth=tmp_path / "d.png", depth_scale_m=0.001,
                        fov_deg=60)
     assert scene.encoding == "srgb"
@@ -105,7 +97,7 @@ def test_png_with_16bit_png_depth_and_scale(tmp_path):
 
 def test_integer_depth_without_scale_is_an_error(tmp_path):
     vio.write_image(tmp_path / "c.png", np.ones((1, 3, 3)))
-    _write_uint16_png(tmp_path / "d.png", [[1, 2, 3]])
+    write_uint16_png(tmp_path / "d.png", [[1, 2, 3]])
     with pytest.raises(VrrInputError, match=r"d\.png.*--depth-scale-m"):
         load_scene(tmp_path / "c.png", depth=tmp_path / "d.png", fov_deg=60)
 
