@@ -11,7 +11,7 @@ Run by hand from the repository root (not part of the test suite)::
 What is compared (see benchmarks/README.md for the reasoning):
 
 * a PSF bank, 33 defocus values (−1 … +1 D) × 3 wavelengths (450, 550, 650 nm), 6 mm pupil,
-  1′ pixels, 257 × 257, eye ``wavefronts/isetbio_eye1.csv``: vrr's ``psf_bank`` (point-sampled
+  1′ pixels, 257 × 257, eye ``wavefronts/isetbio_eye1.csv``: vrr's ``PsfBank`` (point-sampled
   and pixel-integrated) against a loop over defocus × wavelength in hcipy and in prysm;
 * single PSFs at the same settings (0 D, 550 nm), median of several repeats, from scratch and
   with the geometry already prepared, plus a pupil-sampling scan of each library;
@@ -67,7 +67,7 @@ import vrr.optics.psf  # noqa: E402
 import vrr.wavefront.zernike  # noqa: E402
 from vrr.optics.eye import Eye  # noqa: E402
 from vrr.optics.focus import defocus_coefficient_um  # noqa: E402
-from vrr.optics.psf import ARCMIN, psf_bank, psf_from_coefficients  # noqa: E402
+from vrr.optics.psf import ARCMIN, PsfBank, psf_from_coefficients  # noqa: E402
 
 # ---- the problem --------------------------------------------------------------------------------
 EYE_FILE = ROOT / "wavefronts" / "isetbio_eye1.csv"
@@ -393,10 +393,10 @@ def run(args):
         + ", ".join(f"{min_pupil_samples(w):.0f}" for w in WAVELENGTHS_NM) + ").")
     say()
 
-    # Sanity: psf_bank equals psf_from_coefficients with the total coefficient vector.
+    # Sanity: PsfBank equals psf_from_coefficients with the total coefficient vector.
     d0, w0 = defocus[-1], WAVELENGTHS_NM[0]
-    b1 = psf_bank(eye, pupil_mm=PUPIL_MM, defocus_d=[d0], wavelengths_nm=[w0],
-                  pixel_arcmin=PIXEL_ARCMIN, size=SIZE, integrate=False)[0, 0]
+    b1 = PsfBank(eye, pupil_mm=PUPIL_MM, wavelengths_nm=[w0], pixel_arcmin=PIXEL_ARCMIN,
+                 integrate=False).psfs([d0], SIZE)[0, 0]
     b2 = psf_from_coefficients(total_c(d0, w0), pupil_mm=PUPIL_MM, wavelength_nm=w0,
                                pixel_arcmin=PIXEL_ARCMIN, size=SIZE, integrate=False)
     same_c = diff(b1, b2)[0]
@@ -434,8 +434,8 @@ def run(args):
         clear_vrr_caches()
         gc.collect()
         t0 = time.perf_counter()
-        b = psf_bank(eye, pupil_mm=PUPIL_MM, defocus_d=defocus, wavelengths_nm=WAVELENGTHS_NM,
-                     pixel_arcmin=PIXEL_ARCMIN, size=size, integrate=integ)
+        b = PsfBank(eye, pupil_mm=PUPIL_MM, wavelengths_nm=WAVELENGTHS_NM,
+                    pixel_arcmin=PIXEL_ARCMIN, integrate=integ).psfs(defocus, size)
         t = time.perf_counter() - t0
         clear_vrr_caches()
         return t, None, (b if size == SIZE else crop(b))
@@ -501,7 +501,7 @@ def run(args):
             for lib in ["vrr"] + (["vrr385"] if not integ else []) + libs:
                 if lib == "vrr385":
                     size = SCAN_VRR_SIZE[-1]
-                    label = (f"vrr `psf_bank` on {size}×{size} (period "
+                    label = (f"vrr `PsfBank` on {size}×{size} (period "
                              f"{sfft.next_fast_len(size, real=False)}′) cropped to {SIZE}, "
                              "point-sampled")
                     npsf, t = n_psf, bank_t[(lib, integ)]
@@ -513,7 +513,7 @@ def run(args):
                                 ref[(d, w, integ)]) for d, w in subset]
                     setup = "–"
                 elif lib == "vrr":
-                    label = "vrr `psf_bank`, " + ("pixel-integrated (exact OTF×sinc)" if integ
+                    label = "vrr `PsfBank`, " + ("pixel-integrated (exact OTF×sinc)" if integ
                                                   else "point-sampled")
                     npsf, t = n_psf, bank_t[(lib, integ)]
                     dv = (None, None)
@@ -785,7 +785,7 @@ def run(args):
     say()
     say("## Notes")
     say()
-    say(f"- vrr `psf_bank` vs `psf_from_coefficients` with the total coefficient vector: "
+    say(f"- vrr `PsfBank` vs `psf_from_coefficients` with the total coefficient vector: "
         f"max |Δ| / peak = {same_c:.1e} (the same coefficients reach every library).")
     say(f"- References ({len(subset)} PSFs × 2 modes, vrr at {REF_SIZE}×{REF_SIZE}): "
         f"{fmt_t(t_ref)}.")

@@ -272,7 +272,7 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     ----------
     coefficients_um : array_like
         OSA coefficients (µm, j from 0) over *this* pupil, at *this* wavelength (rescaling, tilt
-        policy and chromatic defocus are the caller's: see :meth:`vrr.optics.eye.Eye.psf`).
+        policy and chromatic defocus are the caller's: see :func:`psf`).
     pupil_mm : float
         Pupil diameter, mm.
     wavelength_nm : float
@@ -524,7 +524,7 @@ class PsfBank:
     pixel_arcmin : float
         Pixel pitch, arcmin.
     lca, keep_tilt, sce, view, integrate
-        As for :meth:`vrr.optics.eye.Eye.psf`.
+        As for :func:`psf`.
     precision, workers, max_memory_bytes
         As for :func:`psf_from_coefficients`.
     cache_bytes : int, optional
