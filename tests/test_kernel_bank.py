@@ -125,7 +125,7 @@ def test_kernel_bank_equals_weighted_per_psf_kernels(eye):
         ref = np.stack([psf_from_coefficients(
             eye.coefficients_for(PUPIL_MM, wavelength_nm=w), pupil_mm=PUPIL_MM,
             wavelength_nm=w, pixel_arcmin=PITCH_ARCMIN, size=size, defocus_d=d,
-            view="patient", precision="double") for w in WAVELENGTHS_NM])
+            view="patient", precision="double", aliasing="kernel") for w in WAVELENGTHS_NM])
         ref = np.einsum("cw,wij->cij", weights, ref)
         assert _peak_error(k, ref) < SINGLE_TOL, d
 

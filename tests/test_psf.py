@@ -248,7 +248,8 @@ def test_channel_kernels_are_their_spectra_weighted_and_blue_is_widest():
     # each channel is the weighted sum of the single-wavelength PSFs (patient view, same size)
     n = ch.shape[-1]
     green = sum(w * psf(eye, pupil_mm=4.0, wavelength_nm=lam, pixel_arcmin=1.0, size=n,
-                        view="patient") for w, lam in zip(weights[1], wl, strict=True))
+                        view="patient", aliasing="kernel")
+                for w, lam in zip(weights[1], wl, strict=True))
     np.testing.assert_allclose(ch[1], green, rtol=0, atol=1e-6)
     c = n // 2
     peaks = ch[:, c, c]

@@ -57,7 +57,8 @@ def test_plane_equals_convolution_with_the_vrr_psf_patient_kernel(tmp_path, caps
     out = tmp_path / "k.npy"
     code = main(["psf", "--eye", "wavefronts/isetbio_eye2.csv", "--pupil-mm", "4",
                  "--wavelength-nm", "550", "--defocus-d", "-0.5", "--view", "patient",
-                 "--pixel-arcmin", "2", "--size", str(size), "--out", str(out)])
+                 "--pixel-arcmin", "2", "--size", str(size), "--aliasing", "kernel",
+                 "--out", str(out)])
     capsys.readouterr()
     assert code == 0
     k = np.load(out)

@@ -60,7 +60,7 @@ def _cmd_psf(args):
     psf = eye_psf(eye, pupil_mm=args.pupil_mm, wavelength_nm=args.wavelength_nm,
                   pixel_arcmin=args.pixel_arcmin, size=args.size, defocus_d=args.defocus_d,
                   lca=not args.no_lca, keep_tilt=args.keep_tilt, sce=args.sce, view=args.view,
-                  integrate=not args.point)
+                  integrate=not args.point, aliasing=args.aliasing)
     psf = np.asarray(psf, dtype=np.float64)
     if not np.all(np.isfinite(psf)):
         raise RuntimeError("PSF has non-finite values")
@@ -119,6 +119,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=count, required=True, metavar="N", help="pixels per side")
     p.add_argument("--point", action="store_true",
                    help="point samples at pixel centres instead of pixel-integrated values")
+    p.add_argument("--aliasing", choices=("bounded", "kernel"), default="bounded",
+                   help="bounded (default): within 1%% of peak of the true PSF; kernel: the "
+                        "rendering kernel's shorter period, what vrr simulate convolves with "
+                        "(docs/psf_period.md)")
     p.add_argument("--out", required=True, metavar="FILE.npy", help="output file")
     p.add_argument("--force", action="store_true", help="replace an existing output")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)

@@ -305,7 +305,8 @@ class ThinLens(Optics):
             warnings.simplefilter("ignore", TruncationWarning)
             return psf_from_coefficients(c, pupil_mm=self._aperture,
                                          wavelength_nm=AIRY_WAVELENGTH_NM, pixel_arcmin=arcmin,
-                                         size=size, defocus_d=d, view="patient")
+                                         size=size, defocus_d=d, view="patient",
+                                         aliasing="kernel")
 
     def rays(self, n: int, *, channels: int, seed: int = 0) -> Rays:
         return lens_rays(n, aperture_mm=self._aperture, channels=channels, seed=seed)

@@ -27,7 +27,11 @@ Sampling rules enforced (:class:`~vrr.errors.SamplingError` when a request canno
   diffraction margin of 2 λ/D on each side must fit in the field ``size × pixel``;
 - the wavefront phase changes by less than π between pupil samples;
 - at least ``MIN_PUPIL_SAMPLES`` samples span the pupil (a coarser disc is not a disc);
-- the FFT buffers fit the memory budget.
+- the FFT buffers fit the memory budget;
+- for PSFs returned as PSFs (``aliasing='bounded'``), the phase step along the pupil's rim is at
+  most :data:`RIM_PHASE`: the rim's scatter wraps back onto the window coherently, and this keeps
+  the window within 1 % of peak of the true PSF. Rendering kernels (``'kernel'``) skip it: their
+  L1 error is what a convolution sees, ≲ 1 % (docs/psf_period.md).
 
 Energy: the returned window sums to 1; when it holds less than 99 % of the PSF's energy a
 :class:`TruncationWarning` says so (the renormalised kernel is then not the true PSF).
@@ -72,12 +76,24 @@ TRUNCATION_LIMIT = 0.99
 #: Default memory budget for one PSF's FFT buffers, bytes.
 DEFAULT_MAX_MEMORY_BYTES = 4 * 2**30
 
+#: Largest RMS phase step (rad) between pupil samples along the rim for 'bounded' PSFs.
+RIM_PHASE = 0.4
+
+#: Error of a window, as a fraction of its peak, per (rim phase step, rad)² (measured against an
+#: unaliased matrix-DFT reference: docs/psf_period.md).
+RIM_ERROR = 0.035
+
 VIEWS = ("isetbio", "patient")
+ALIASING = ("bounded", "kernel")
 PRECISIONS = {"double": np.complex128, "single": np.complex64}
 
 
 class TruncationWarning(UserWarning):
     """The PSF window holds less than 99 % of the PSF's energy."""
+
+
+class AliasingWarning(UserWarning):
+    """The memory budget kept a 'bounded' PSF's period short of its aliasing bound."""
 
 
 @lru_cache(maxsize=48)
@@ -216,9 +232,48 @@ def _buffer_bytes(P, mp):
     return 48 * P * P + 40 * mp * mp
 
 
+def _grid(L, lam_mm, a, pupil_mm, integrate):
+    """(L, dx, q, P, h, mp) for a period of at least ``L`` pixels (an FFT-friendly length)."""
+    L = sfft.next_fast_len(int(L), real=False)
+    dx = lam_mm / (L * a)
+    h = int(math.ceil(pupil_mm / 2.0 / dx + 0.5)) + 1
+    mp = 2 * h + 1
+    if integrate:
+        q = max(1, math.ceil((2 * mp - 1) / L))
+        P = q * L
+        while sfft.next_fast_len(P) != P:  # keep P a multiple of L and FFT-friendly
+            q += 1
+            P = q * L
+    else:
+        q, P = 1, L
+    return L, dx, q, P, h, mp
+
+
+def _largest_period(want, base, lam_mm, a, pupil_mm, integrate, budget):
+    """The largest period in [base, want] pixels whose buffers fit ``budget`` bytes, or None
+    where not even ``base`` fits (the caller's budget error then says so)."""
+    def fits(L):
+        _, _, _, P, _, mp = _grid(L, lam_mm, a, pupil_mm, integrate)
+        return _buffer_bytes(P, mp) <= budget
+    if fits(want):
+        return want
+    if not fits(base):
+        return None
+    lo, hi = base, want
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return lo
+
+
 def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d, integrate,
-          max_memory_bytes):
-    """Choose the period L (pixels), the pupil spacing and the fine-grid factor q for one PSF."""
+          max_memory_bytes, aliasing="bounded"):
+    """Choose the period L (pixels), the pupil spacing and the fine-grid factor q for one PSF.
+
+    ``aliasing``: 'bounded' also holds the pupil rim's phase step to :data:`RIM_PHASE` (the
+    window within 1 % of peak of the true PSF); 'kernel' keeps the Nyquist rule alone
+    (docs/psf_period.md).
+    """
     a = pixel_arcmin * ARCMIN
     lam_mm = wavelength_nm * 1e-6
     # both half-widths of geometric_half_width_mrad from one pass over the check grid
@@ -239,20 +294,28 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
     # Period L ≥ size (no aliasing); phase step < π between pupil samples (dx·g < λ/2, with 10 %
     # margin); at least MIN_PUPIL_SAMPLES across the pupil.
     L = max(size, math.ceil(2.2 * g / a), math.ceil(MIN_PUPIL_SAMPLES * lam_mm / (pupil_mm * a)))
-    L = sfft.next_fast_len(int(L), real=False)
-    dx = lam_mm / (L * a)
-    h = int(math.ceil(pupil_mm / 2.0 / dx + 0.5)) + 1
-    mp = 2 * h + 1
-    if integrate:
-        q = max(1, math.ceil((2 * mp - 1) / L))
-        P = q * L
-        while sfft.next_fast_len(P) != P:  # keep P a multiple of L and FFT-friendly
-            q += 1
-            P = q * L
-    else:
-        q, P = 1, L
-    need_bytes = _buffer_bytes(P, mp)
     budget = DEFAULT_MAX_MEMORY_BYTES if max_memory_bytes is None else max_memory_bytes
+    if aliasing == "bounded":
+        # The sampled rim's edge waves alias back onto the window coherently; the error is
+        # about 3.5 % of peak × (rim phase step, rad)² (measured, docs/psf_period.md).
+        # Only the rim's radial slope common to all of it adds up coherently (at the centre of a
+        # defocused PSF); the rest scatters the wrapped waves (keratoconus-like 5 mm: 0.3 %).
+        rim = slice(n_area, None)
+        radial = ((gx[rim] + d * x[rim]) * x[rim] + (gy[rim] + d * y[rim]) * y[rim])
+        g_rim = abs(float(np.mean(radial))) / (pupil_mm / 2.0) * 1e-3
+        L_rim = math.ceil(2.0 * math.pi * g_rim / (RIM_PHASE * a))
+        if L_rim > L:
+            fits = _largest_period(L_rim, L, lam_mm, a, pupil_mm, integrate, budget)
+            if fits is not None and fits < L_rim:
+                step = 2.0 * math.pi * g_rim / (fits * a)
+                warnings.warn(
+                    f"PSF period held to {fits} px by the memory budget: the pupil rim's phase "
+                    f"steps {step:.2f} rad, so the window may be ~{RIM_ERROR * step**2:.0%} of "
+                    "peak off the true PSF (raise the memory budget, or use larger pixels)",
+                    AliasingWarning, stacklevel=3)
+            L = L if fits is None else fits
+    L, dx, q, P, h, mp = _grid(L, lam_mm, a, pupil_mm, integrate)
+    need_bytes = _buffer_bytes(P, mp)
     if need_bytes > budget:
         raise SamplingError(
             f"this PSF needs {need_bytes / 2**30:.1f} GiB of FFT buffers ({P}² samples: pupil "
@@ -265,7 +328,7 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
 def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, size,
                           defocus_d=0.0, sce_rho=None, integrate=True, view="isetbio",
                           max_memory_bytes=None, return_energy=False, workers=None,
-                          precision="double"):
+                          precision="double", aliasing="bounded"):
     """PSF(s) of a pupil with the given aberrations, on an N×N grid, each summing to 1.
 
     Parameters
@@ -298,6 +361,12 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     precision : {'double', 'single'}
         FFT precision. 'single' (complex64) is 3–5× faster, with errors ~1e-7 of the peak: what
         rendering kernels use; 'double' is the default for PSFs returned to the user.
+    aliasing : {'bounded', 'kernel'}
+        'bounded' (default): the period is long enough that the window is within 1 % of peak of
+        the true (unaliased) PSF over the window. 'kernel': the Nyquist period alone, 2–8× cheaper
+        at large blur, peak errors up to ~10 % at the centre of strongly defocused PSFs but
+        ≲ 1 % in L1 (the error a convolution sees): what rendering kernels use
+        (docs/psf_period.md).
 
     Returns
     -------
@@ -321,13 +390,15 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     if precision not in PRECISIONS:
         raise VrrInputError(f"`precision` must be one of {', '.join(map(repr, PRECISIONS))}; "
                             f"got {precision!r}")
+    _check_aliasing(aliasing)
     if sce_rho is not None:
         sce_rho = float(sce_rho)
         if not (math.isfinite(sce_rho) and sce_rho >= 0):
             raise VrrInputError(f"`sce_rho` must be ≥ 0 mm⁻²; got {sce_rho}")
     dd = _checked_defocus(defocus_d)
     out, energy = _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, dd.ravel(), sce_rho,
-                             integrate, max_memory_bytes, workers, PRECISIONS[precision], {})
+                             integrate, max_memory_bytes, workers, PRECISIONS[precision], {},
+                             aliasing=aliasing)
     _warn_truncation(energy, size, pixel_arcmin, 2)
     if view == "patient":
         out = out[:, ::-1, :]
@@ -335,6 +406,12 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
     if return_energy:
         return out, energy.reshape(dd.shape)
     return out
+
+
+def _check_aliasing(aliasing):
+    if aliasing not in ALIASING:
+        raise VrrInputError(f"`aliasing` must be one of {', '.join(map(repr, ALIASING))}; "
+                            f"got {aliasing!r}")
 
 
 def _checked_defocus(defocus_d):
@@ -357,7 +434,7 @@ def _warn_truncation(energy, size, pixel_arcmin, stacklevel):
 
 
 def _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, defoci, sce_rho, integrate,
-               max_memory_bytes, workers, ctype, fields, plans=None):
+               max_memory_bytes, workers, ctype, fields, plans=None, aliasing="bounded"):
     """PSFs (n, size, size; ISETBio view) and energy fractions of one wavelength's coefficients.
 
     ``fields`` maps a pupil spacing (mm) to its pupil function (:func:`_pupil_field`) and is
@@ -371,7 +448,8 @@ def _psf_stack(c, pupil_mm, wavelength_nm, pixel_arcmin, size, defoci, sce_rho, 
     for i, d in enumerate(defoci):
         d = float(d)
         L, dx, q, P, h = plans[i] if plans is not None else _plan(
-            c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate, max_memory_bytes)
+            c, pupil_mm, wavelength_nm, pixel_arcmin, size, d, integrate, max_memory_bytes,
+            aliasing)
         entry = fields.get(dx)
         if entry is None:
             entry = _pupil_field(key, pupil_mm, wavelength_nm, dx, sce_rho, ctype)
@@ -525,7 +603,7 @@ class PsfBank:
         Pixel pitch, arcmin.
     lca, keep_tilt, sce, view, integrate
         As for :func:`psf`.
-    precision, workers, max_memory_bytes
+    precision, workers, max_memory_bytes, aliasing
         As for :func:`psf_from_coefficients`.
     cache_bytes : int, optional
         Bytes of pupil functions kept between requests (default :data:`DEFAULT_FIELD_CACHE_BYTES`).
@@ -533,7 +611,7 @@ class PsfBank:
 
     def __init__(self, eye, *, pupil_mm, wavelengths_nm, pixel_arcmin, lca=True, keep_tilt=False,
                  sce=False, view="isetbio", integrate=True, precision="double", workers=None,
-                 max_memory_bytes=None, cache_bytes=None):
+                 max_memory_bytes=None, cache_bytes=None, aliasing="bounded"):
         self.pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
         self.pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
         wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float)).ravel()
@@ -542,6 +620,8 @@ class PsfBank:
             raise VrrInputError(f"`view` must be one of {', '.join(map(repr, VIEWS))}; "
                                 f"got {view!r}")
         self.view, self.integrate = view, bool(integrate)
+        _check_aliasing(aliasing)
+        self.aliasing = aliasing
         self._fields: dict = {}  # (wavelength index, pupil spacing mm) → _pupil_field, LRU order
         self._field_bytes = 0
         self._lock = threading.Lock()  # wavelengths run in threads (psfs)
@@ -600,7 +680,7 @@ class PsfBank:
         energy = np.empty((dd.size, n_w))
         # Plans first, here: a request that cannot be sampled fails before any work starts.
         plans = [[_plan(c, self.pupil_mm, w, self.pixel_arcmin, size, float(d), self.integrate,
-                        self.max_memory_bytes) for d in dd]
+                        self.max_memory_bytes, self.aliasing) for d in dd]
                  for c, w in zip(self.coefficients, self.wavelengths_nm, strict=True)]
         peak = max(_buffer_bytes(p[3], 2 * p[4] + 1) for row in plans for p in row)
         budget = (DEFAULT_MAX_MEMORY_BYTES if self.max_memory_bytes is None
@@ -695,7 +775,8 @@ class KernelBank:
         self.bank = PsfBank(eye, wavelengths_nm=wavelengths_nm, pupil_mm=pupil_mm,
                             pixel_arcmin=pixel_arcmin, lca=lca, keep_tilt=keep_tilt, sce=sce,
                             view="patient", precision=precision,
-                            max_memory_bytes=max_memory_bytes, workers=workers)
+                            max_memory_bytes=max_memory_bytes, workers=workers,
+                            aliasing="kernel")
         self.weights = np.asarray(weights, dtype=float)
         n_w = self.bank.wavelengths_nm.size
         if (self.weights.ndim != 2 or self.weights.shape[1] != n_w
@@ -734,7 +815,7 @@ class KernelBank:
         b = self.bank
         return max(float(_buffer_bytes(plan[3], 2 * plan[4] + 1)) for plan in (
             _plan(c, b.pupil_mm, w, b.pixel_arcmin, int(size), float(defocus_d), b.integrate,
-                  math.inf) for w, c in self._ends))
+                  math.inf, b.aliasing) for w, c in self._ends))
 
     def kernels(self, defocus_d) -> np.ndarray:
         """Every channel's kernel at ``defocus_d`` (D): float32, (channels, n, n), each sum 1."""
@@ -756,7 +837,7 @@ class KernelBank:
 
 def psf(eye, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=True,
         keep_tilt=False, sce=False, view="isetbio", integrate=True, precision="double",
-        max_memory_bytes=None, workers=None, return_energy=False):
+        max_memory_bytes=None, workers=None, return_energy=False, aliasing="bounded"):
     """The PSF of an eye: the one function to ask for a PSF (:class:`PsfBank` for many).
 
     The eye's coefficients rescaled to ``pupil_mm``, tilt dropped unless ``keep_tilt``, its
@@ -785,7 +866,7 @@ def psf(eye, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=
         ISETBio's orientation (default) or the patient's (rows reversed: the blurring kernel).
     integrate : bool
         Pixel-integrated values (default) or point samples at pixel centres.
-    precision, max_memory_bytes, workers, return_energy
+    precision, max_memory_bytes, workers, return_energy, aliasing
         As for :func:`psf_from_coefficients`.
 
     Returns
@@ -802,7 +883,7 @@ def psf(eye, *, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_d=0.0, lca=
                                  pixel_arcmin=pixel_arcmin, size=size, defocus_d=defocus_d,
                                  sce_rho=rho, view=view, integrate=integrate,
                                  max_memory_bytes=max_memory_bytes, return_energy=return_energy,
-                                 workers=workers, precision=precision)
+                                 workers=workers, precision=precision, aliasing=aliasing)
 
 
 class SamplingPlan(NamedTuple):
@@ -822,12 +903,14 @@ class SamplingPlan(NamedTuple):
 
 
 def sampling_plan(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, size,
-                  defocus_d=0.0, integrate=True, max_memory_bytes=None) -> SamplingPlan:
+                  defocus_d=0.0, integrate=True, max_memory_bytes=None,
+                  aliasing="bounded") -> SamplingPlan:
     """The :class:`SamplingPlan` of the PSF :func:`psf_from_coefficients` would compute for these
     arguments (same units), or the :class:`~vrr.errors.SamplingError` it would raise."""
     c = np.ascontiguousarray(coefficients_um, dtype=float).ravel()
     return SamplingPlan(*_plan(c, float(pupil_mm), float(wavelength_nm), float(pixel_arcmin),
-                               int(size), float(defocus_d), bool(integrate), max_memory_bytes))
+                               int(size), float(defocus_d), bool(integrate), max_memory_bytes,
+                               aliasing))
 
 
 def pixel_box_matrix(fine_px: int, period_px: int, size: int, dtype=np.float64) -> np.ndarray:
