@@ -22,6 +22,8 @@ LAYERS = [
     ["vrr.scenes.io", "vrr.scenes.scene", "vrr.scenes.layers"],
     ["vrr.engine.slicing", "vrr.engine.blur", "vrr.engine.strips", "vrr.engine.composite",
      "vrr.engine.tiles"],
+    ["vrr.lightfield.field", "vrr.lightfield.resample", "vrr.lightfield.formats",
+     "vrr.lightfield.synthetic", "vrr.lightfield"],
     ["vrr.methods.common", "vrr.methods.quality", "vrr.methods.slices", "vrr.methods.potmesil",
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],
@@ -29,7 +31,8 @@ LAYERS = [
      "vrr.cli.__main__"],
 ]
 RANK = {name: (i, j) for i, layer in enumerate(LAYERS) for j, name in enumerate(layer)}
-PACKAGES = {"vrr.wavefront", "vrr.optics", "vrr.scenes", "vrr.engine", "vrr.methods", "vrr.cli"}
+PACKAGES = {"vrr.wavefront", "vrr.optics", "vrr.scenes", "vrr.engine", "vrr.methods", "vrr.cli",
+            "vrr.lightfield"}
 
 
 def _modules():

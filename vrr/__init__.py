@@ -55,6 +55,13 @@ _API = {
     "layered_scene": "vrr.scenes.layers",
     "read_image": "vrr.scenes.io",
     "write_image": "vrr.scenes.io",
+    # light fields
+    "LightField": "vrr.lightfield.field",
+    "load_lightfield": "vrr.lightfield.formats",
+    "read_hci": "vrr.lightfield.formats",
+    "read_npy_lightfield": "vrr.lightfield.formats",
+    "write_npy_lightfield": "vrr.lightfield.formats",
+    "lightfield_from_layers": "vrr.lightfield.synthetic",
     # rendering
     "simulate": "vrr.methods.slices",
     "render": "vrr.methods",
