@@ -62,6 +62,13 @@ _API = {
     "read_npy_lightfield": "vrr.lightfield.formats",
     "write_npy_lightfield": "vrr.lightfield.formats",
     "lightfield_from_layers": "vrr.lightfield.synthetic",
+    "refocus": "vrr.lightfield.refocus",
+    "shift_and_add": "vrr.lightfield.refocus",
+    "Refocuser": "vrr.lightfield.refocus",
+    "levoy_view": "vrr.lightfield.views",
+    "lumigraph_view": "vrr.lightfield.views",
+    "bilinear_view": "vrr.lightfield.views",
+    "estimate_depth": "vrr.lightfield.depth",
     # rendering
     "simulate": "vrr.methods.slices",
     "render": "vrr.methods",

@@ -17,6 +17,7 @@ from vrr.checks import count as check_count
 from vrr.checks import finite as check_finite
 from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
+from vrr.lightfield.aperture import APERTURES, aperture_weight
 from vrr.lightfield.field import LightField
 from vrr.lightfield.resample import sample
 from vrr.scenes.layers import LayeredScene
@@ -102,4 +103,34 @@ def lightfield_from_layers(scene: LayeredScene, *, views=5, baseline_mm: float,
                       encoding=scene.encoding, name=scene.name if name is None else name)
 
 
-__all__ = ["layered_view", "lightfield_from_layers"]
+def layered_lens_image(scene: LayeredScene, *, focus_m: float, aperture_mm: float,
+                       aperture: str = "disc", samples: int = 33) -> np.ndarray:
+    """The exact thin-lens image of ``scene``: a lens of ``aperture_mm`` at the centre view,
+    focused at ``focus_m`` m, framed as the centre view (docs/conventions.md, section 16).
+
+    The aperture is sampled on a ``samples`` × ``samples`` grid over its bounding square (cell
+    centres), each sample the exact view from there with zero parallax at ``focus_m``, weighted
+    by the aperture's shape; a ray-exact reference for refocusing, whose own error falls as
+    the samples grow (neighbouring samples ≤ 1 px apart makes it continuous to the eye).
+    (H, W, C) float32.
+    """
+    if aperture not in APERTURES:
+        raise VrrInputError(f"`aperture` must be one of {', '.join(APERTURES)}; got "
+                            f"{aperture!r}")
+    a = check_number(aperture_mm, "aperture_mm", "mm")
+    n = check_count(samples, "samples")
+    reach = a / 2.0 if aperture != "gaussian" else 3.0 * a / 4.0
+    offsets = ((np.arange(n) + 0.5) / n - 0.5) * 2.0 * reach
+    out = np.zeros((scene.height, scene.width, scene.channels), np.float32)
+    total = 0.0
+    for y in offsets:
+        for x in offsets:
+            wk = float(aperture_weight(x, y, aperture_mm=a, aperture=aperture))
+            if wk > 0:
+                out += np.float32(wk) * layered_view(scene, x_mm=x, y_mm=y,
+                                                     focus_distance_m=focus_m)
+                total += wk
+    return out / np.float32(total)
+
+
+__all__ = ["layered_view", "lightfield_from_layers", "layered_lens_image"]

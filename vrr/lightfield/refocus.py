@@ -1,0 +1,261 @@
+"""Refocusing a light field after capture: Isaksen, McMillan & Gortler's dynamically
+reparameterized light fields (2000), plain shift-and-add, and a fast prepared path.
+
+Refocus at F′ m with an aperture of diameter A mm (docs/conventions.md, section 16) is the thin-lens
+image seen from the centre view's position through that aperture, focused at F′, framed as the
+centre view: every view inside the aperture is sheared so that F′ has zero parallax (view (x, y)
+moved by (x/b·d′, −y/b·d′) px, d′ the disparity of F′) and the views are averaged with the
+aperture's weights. Where out-of-focus content moves by more than a pixel between neighbouring
+views, that average shows one copy per view; :func:`refocus` fills the aperture between the
+views by depth-guided view interpolation (each view's cell of the camera plane sampled densely
+enough that neighbouring samples are at most a pixel apart), so the result approaches the
+continuous-aperture thin lens. The measured gains are in docs/lightfield.md.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from vrr.checks import MAX_APERTURE_MM, MIN_DEPTH_M
+from vrr.checks import choice as check_choice
+from vrr.checks import number as check_number
+from vrr.errors import VrrInputError
+from vrr.lightfield.aperture import APERTURES, aperture_weight
+from vrr.lightfield.depth import centre_disparity, forward_warp_disparity
+from vrr.lightfield.field import LightField
+from vrr.lightfield.resample import sample, translate
+
+#: Refocus methods: ``isaksen`` fills the aperture between views (depth-guided), ``levoy`` is
+#: the synthetic aperture of Levoy & Hanrahan's light field: the sheared views averaged as they
+#: are (plain shift-and-add).
+METHODS = ("isaksen", "levoy")
+
+#: Most sub-samples per view step (per axis) when filling the aperture.
+MAX_FILL = 8
+
+def _check(lightfield, focus_m, aperture_mm, aperture, *, surface_ok=False):
+    if not isinstance(lightfield, LightField):
+        raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
+                            f"{type(lightfield).__name__}")
+    check_choice(aperture, "aperture", APERTURES)
+    a = check_number(aperture_mm, "aperture_mm", "mm", maximum=MAX_APERTURE_MM,
+                     why="no camera lens is a metre across")
+    focus = np.asarray(focus_m, dtype=np.float64) if surface_ok else None
+    if focus is not None and focus.ndim == 2:
+        from vrr.lightfield.field import check_depth_map
+
+        focus = check_depth_map(focus, (lightfield.height, lightfield.width), "`focus_m`")
+        return focus.astype(np.float64), a
+    f = check_number(focus_m, "focus_m", "metres", allow_inf=True, minimum=MIN_DEPTH_M)
+    return f, a
+
+
+def aperture_views(lightfield: LightField, *, aperture_mm: float, aperture: str = "disc"):
+    """(rows, cols) weights of the views inside the aperture, summing to 1. An aperture smaller
+    than the view spacing holds the centre view alone (a pinhole)."""
+    pos = lightfield.positions_mm()
+    w = aperture_weight(pos[..., 0], pos[..., 1], aperture_mm=aperture_mm, aperture=aperture)
+    return w / w.sum()
+
+
+def shift_and_add(lightfield: LightField, *, focus_m: float, aperture_mm: float,
+                  aperture: str = "disc") -> np.ndarray:
+    """Plain shift-and-add: the views inside the aperture, each sheared so that ``focus_m`` has
+    zero parallax (linear interpolation, edges replicated), averaged with the aperture's weights.
+    (H, W, C) float32."""
+    lf = lightfield
+    focus, a = _check(lf, focus_m, aperture_mm, aperture)
+    weights = aperture_views(lf, aperture_mm=a, aperture=aperture)
+    d = lf.disparity_px(focus)
+    r0, c0 = lf.centre_index
+    out = np.zeros(lf.views.shape[2:], np.float32)
+    for r in range(lf.rows):
+        for c in range(lf.cols):
+            if weights[r, c] > 0:
+                out += np.float32(weights[r, c]) * translate(lf.views[r, c], (c - c0) * d,
+                                                             (r - r0) * d)
+    return out
+
+
+def refocus(lightfield: LightField, *, focus_m, aperture_mm: float, aperture: str = "disc",
+            method: str = "isaksen", depth_m=None, explain=None) -> np.ndarray:
+    """The light field refocused: a thin lens of diameter ``aperture_mm`` at the centre view.
+
+    Parameters
+    ----------
+    lightfield : LightField
+    focus_m : float or array_like (H, W)
+        The focal surface: a plane at this depth, metres (≥ 1 cm, inf allowed), or, Isaksen's
+        focal surface, a depth for every centre-view pixel (tilt-shift focus: e.g. a tilted
+        plane's depth map).
+    aperture_mm : float
+        Diameter of the aperture, mm (the side of a square one; a Gaussian's 4σ).
+    aperture : {'disc', 'square', 'gaussian'}
+    method : {'isaksen', 'levoy'}
+        ``isaksen``: the aperture filled between views by depth-guided view interpolation;
+        ``levoy``: the sheared views averaged as they are (plain shift-and-add).
+    depth_m : array_like (H, W), optional
+        The centre view's depth for the filling, metres; default the light field's own, else
+        estimated from the light field.
+    explain : callable, optional
+        Called with lines describing what is done (views used, sub-samples, the depth's source).
+
+    Returns
+    -------
+    ndarray, float32, (H, W, C), linear light
+    """
+    lf = lightfield
+    check_choice(method, "method", METHODS)
+    focus, a = _check(lf, focus_m, aperture_mm, aperture, surface_ok=True)
+    weights = aperture_views(lf, aperture_mm=a, aperture=aperture)
+    inside = int((weights > 0).sum())
+    say = explain or (lambda line: None)
+    surface = np.ndim(focus) == 2
+    what = "a focal surface (depth map)" if surface else f"{focus:g} m"
+    say(f"refocus at {what} through a {aperture} aperture of {a:g} mm: {inside} of "
+        f"{lf.rows}×{lf.cols} views (baseline {lf.baseline_mm:g} mm)")
+    d_focus = np.asarray(lf.disparity_px(focus), np.float32)
+    if method == "levoy" or inside == 1:
+        if not surface:
+            return shift_and_add(lf, focus_m=focus, aperture_mm=a, aperture=aperture)
+        return _surface_shift_and_add(lf, d_focus, weights)
+    disparity, source = centre_disparity(lf, depth_m)
+    relative = disparity - d_focus  # disparity against the focal surface, per centre pixel
+    spread = float(np.max(np.abs(relative)))  # px between neighbouring views
+    fill = int(min(MAX_FILL, max(1, math.ceil(spread - 1e-6))))
+    say(f"aperture filled between views: {fill}×{fill} depth-guided sub-views per view (content "
+        f"moves up to {spread:.2f} px between views); depth: {source}; cubic resampling")
+    r0, c0 = lf.centre_index
+    offsets = (np.arange(fill) + 0.5) / fill - 0.5  # sub-view offsets in view steps
+    b = lf.baseline_mm
+    h, w = lf.height, lf.width
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    out = np.zeros(lf.views.shape[2:], np.float32)
+    total = 0.0
+    for r in range(lf.rows):
+        for c in range(lf.cols):
+            kx, ky = c - c0, r0 - r  # the view's position, steps (x right, y up)
+            for oy in offsets:
+                for ox in offsets:
+                    sx, sy = kx + ox, ky - oy  # the sub-view's position, steps
+                    wk = _cell_weight(sx * b, sy * b, b / fill, a, aperture)
+                    if wk <= 0:
+                        continue
+                    # A point at q with disparity d lands at p = q − (sx, −sy)·(d − d′) in the
+                    # refocused sub-view and at p + (ox, oy)·(d − d′) + (−kx, ky)·d′ in view
+                    # (r, c): carry d − d′ to p (nearest surface first), then sample view (r, c)
+                    # there once (one resampling, so the focal surface stays as sharp as the
+                    # views).
+                    if ox == 0 and oy == 0:
+                        u, v = cols - kx * d_focus, rows + ky * d_focus
+                    else:
+                        rel = forward_warp_disparity(relative, steps_x=sx, steps_y=sy)
+                        u = cols - kx * d_focus + ox * rel
+                        v = rows + ky * d_focus + oy * rel
+                    out += np.float32(wk) * sample(lf.views[r, c], u, v, cubic=True)
+                    total += wk
+    return np.maximum(out / np.float32(total), 0.0)
+
+
+def _cell_weight(x_mm, y_mm, cell_mm, aperture_mm, aperture) -> float:
+    """The aperture's mean weight over a square cell centred at (x, y) mm (4×4 samples), so a
+    sub-view on the rim counts for the part of its cell inside."""
+    t = ((np.arange(4) + 0.5) / 4 - 0.5) * cell_mm
+    return float(aperture_weight(x_mm + t[None, :], y_mm + t[:, None], aperture_mm=aperture_mm,
+                                 aperture=aperture).mean())
+
+
+def _surface_shift_and_add(lf, d_focus, weights):
+    r0, c0 = lf.centre_index
+    h, w = lf.height, lf.width
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    out = np.zeros(lf.views.shape[2:], np.float32)
+    for r in range(lf.rows):
+        for c in range(lf.cols):
+            if weights[r, c] > 0:
+                sx, sy = c - c0, r0 - r
+                out += np.float32(weights[r, c]) * sample(lf.views[r, c], cols - sx * d_focus,
+                                                          rows + sy * d_focus)
+    return out
+
+
+class Refocuser:
+    """The fast refocus path: a light field prepared once, then a new focus or aperture by
+    separable shift-and-add (the same result as :func:`shift_and_add`).
+
+    Preparing pads every view by edge replication along x. A refocus then shifts each view
+    along x only, by whole-pixel slicing of the padded copy and one linear blend, accumulating
+    the views of one grid row; each row's sum is shifted along y once. Rows of the grid run on
+    ``threads`` threads (NumPy releases the GIL in its loops).
+
+    Parameters
+    ----------
+    lightfield : LightField
+    pad_px : int
+        Largest x shift the padding holds, px; a refocus that needs more pads again.
+    threads : int, optional
+        Default: the CPU count, at most 8.
+    """
+
+    def __init__(self, lightfield: LightField, *, pad_px: int = 16, threads: int | None = None):
+        if not isinstance(lightfield, LightField):
+            raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
+                                f"{type(lightfield).__name__}")
+        self.lightfield = lightfield
+        self.threads = max(1, min(8, os.cpu_count() or 1)) if threads is None else int(threads)
+        self._pad(int(pad_px))
+
+    def _pad(self, pad: int) -> None:
+        self.pad = pad
+        self.padded = np.pad(self.lightfield.views, ((0, 0), (0, 0), (0, 0), (pad, pad), (0, 0)),
+                             mode="edge")
+
+    def refocus(self, *, focus_m: float, aperture_mm: float, aperture: str = "disc"
+                ) -> np.ndarray:
+        """As :func:`shift_and_add`: (H, W, C) float32."""
+        lf = self.lightfield
+        focus, a = _check(lf, focus_m, aperture_mm, aperture)
+        weights = aperture_views(lf, aperture_mm=a, aperture=aperture)
+        d = float(lf.disparity_px(focus))
+        r0, c0 = lf.centre_index
+        need = int(math.ceil(max(r0, c0) * abs(d))) + 2
+        if need > self.pad:
+            self._pad(need)
+        rows = [r for r in range(lf.rows) if weights[r].any()]
+        groups = [rows[i::self.threads] for i in range(min(self.threads, len(rows)))]
+
+        def work(group):
+            h, w, ch = lf.height, lf.width, lf.channels
+            out = np.zeros((h, w, ch), np.float32)
+            acc = np.empty((h, w, ch), np.float32)
+            tmp = np.empty((h, w, ch), np.float32)
+            for r in group:
+                acc[:] = 0
+                for c in range(lf.cols):
+                    wk = weights[r, c]
+                    if wk <= 0:
+                        continue
+                    start = self.pad - (c - c0) * d  # out(u) = view(u − dx), dx = (c − c0)·d
+                    i = int(math.floor(start))
+                    f = start - i
+                    src = self.padded[r, c]
+                    np.multiply(src[:, i:i + w], np.float32(wk * (1 - f)), out=tmp)
+                    acc += tmp
+                    if f > 0:
+                        np.multiply(src[:, i + 1:i + 1 + w], np.float32(wk * f), out=tmp)
+                        acc += tmp
+                out += translate(acc, 0.0, (r - r0) * d)
+            return out
+
+        if len(groups) == 1:
+            return work(groups[0])
+        with ThreadPoolExecutor(len(groups)) as pool:
+            parts = list(pool.map(work, groups))
+        return np.sum(parts, axis=0, dtype=np.float32)
+
+
+__all__ = ["refocus", "shift_and_add", "Refocuser", "aperture_views", "METHODS", "MAX_FILL"]
