@@ -1,0 +1,102 @@
+"""``vrr lightfield info|refocus|view|depth``: outputs equal the API's, mistakes are one line with
+exit status 2."""
+
+import numpy as np
+import pytest
+
+import vrr
+from vrr import color
+from vrr.cli.main import main
+from vrr.lightfield.refocus import refocus
+from vrr.lightfield.views import lumigraph_view
+from vrr.scenes.io import read_image
+from vrr.scenes.layers import bar, layered_scene, plane, texture
+
+H, W = 20, 28
+
+
+@pytest.fixture(scope="module")
+def light_field(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("lf")
+    far = plane(texture("brick", shape=(H, W)), depth_m=4.0)
+    near = bar((H, W), depth_m=1.0, columns=(10, 18), rgb=texture("coffee", shape=(H, W)))
+    lf = vrr.lightfield_from_layers(layered_scene([near, far], pixel_pitch_rad=0.01), views=3,
+                                    baseline_mm=20.0, focus_distance_m=2.0)
+    path = vrr.write_npy_lightfield(folder / "bars.npy", lf)
+    return lf, path
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_describes_the_geometry(capsys, light_field):
+    _, path = light_field
+    code, out, _ = run(capsys, "lightfield", "info", path)
+    assert code == 0
+    assert "3×3, centre (1, 1), each 28×20 px" in out
+    assert "baseline      20 mm" in out and "100.00 px" in out
+    assert "a point at 1 m moves +1.000 px per view step" in out  # 20/1000·100·(1 − 1/2)
+
+
+def test_refocus_and_view_write_what_the_api_renders(capsys, light_field, tmp_path):
+    lf, path = light_field
+    out = tmp_path / "r.exr"
+    code, _, err = run(capsys, "lightfield", "refocus", path, "--focus-m", 1, "--aperture-mm", 40,
+                       "--aperture", "square", "--out", out, "--explain")
+    assert code == 0 and "3×3 views" in err and "depth: the light field's depth" in err
+    got, _, _ = read_image(out)
+    np.testing.assert_allclose(got, refocus(lf, focus_m=1.0, aperture_mm=40.0,
+                                            aperture="square"), atol=1e-6)
+    png = tmp_path / "v.png"
+    code, _, _ = run(capsys, "lightfield", "view", path, "--position-mm=-10,5", "--method",
+                     "lumigraph", "--out", png)
+    assert code == 0
+    got, _, meta = read_image(png)
+    want = lumigraph_view(lf, x_mm=-10.0, y_mm=5.0)
+    np.testing.assert_allclose(color.decode(got, "srgb"), want, atol=0.01)
+
+
+def test_depth_writes_metres_in_a_z_channel(capsys, light_field, tmp_path):
+    lf, path = light_field
+    out = tmp_path / "d.exr"
+    assert run(capsys, "lightfield", "depth", path, "--out", out)[0] == 0
+    z, names, _ = read_image(out)
+    assert names == ["Z"]
+    inner = np.s_[3:-3, 12:16]  # the bar, away from its edges
+    assert np.median(z[inner]) == pytest.approx(1.0, rel=0.05)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["refocus", "{lf}", "--focus-m", "1", "--aperture-mm", "0", "--out", "{tmp}/a.png"],
+     "--aperture-mm: must be > 0"),
+    (["view", "{lf}", "--position-mm=-100,0", "--out", "{tmp}/a.png"],
+     "--position-mm -100,0: outside the camera plane's views"),
+    (["view", "{lf}", "--position-mm", "1;2", "--out", "{tmp}/a.png"], "expected X,Y in mm"),
+    (["refocus", "{lf}", "--focus-m", "1", "--aperture-mm", "10", "--out", "{tmp}/a.txt"],
+     "unknown image type '.txt'"),
+    (["view", "{lf}", "--position-mm", "0,0", "--out", "{lf}", "--force"],
+     "refusing to write over the input file"),
+    (["info", "{tmp}/missing"], "no such file or folder"),
+])
+def test_mistakes_are_one_line_with_status_2(capsys, light_field, tmp_path, argv, message):
+    _, path = light_field
+    argv = [a.format(lf=path, tmp=tmp_path) for a in argv]
+    code, _, err = run(capsys, "lightfield", *argv)
+    assert code == 2
+    assert message in err
+    assert err.count("\n") == 1
+
+
+def test_an_hci_folder_with_a_missing_view_is_one_line(capsys, tmp_path):
+    folder = tmp_path / "hci"
+    folder.mkdir()
+    (folder / "parameters.cfg").write_text(
+        "[intrinsics]\nfocal_length_mm = 50\nsensor_size_mm = 36\nimage_resolution_x_px = 4\n"
+        "image_resolution_y_px = 4\n[extrinsics]\nnum_cams_x = 3\nnum_cams_y = 3\n"
+        "baseline_mm = 1\nfocus_distance_m = 2\n")
+    code, _, err = run(capsys, "lightfield", "info", folder)
+    assert code == 2 and "views missing: input_Cam000.png, input_Cam001.png, input_Cam002.png " \
+                         "and 6 more" in err
