@@ -41,6 +41,19 @@ def test_refocus_at_a_layer_makes_it_sharp_and_equal_to_its_view(method):
     assert np.abs(out[:, 2:12] - centre[:, 2:12]).mean() > 0.01
 
 
+def test_a_focal_surface_on_the_scene_s_depth_puts_everything_in_focus():
+    """Isaksen's focal surface: focused on the depth map itself (tilt-shift focus taken to its
+    end), both layers are sharp at once and the image is the centre view, away from the bar's
+    edges (where the aperture sees around it)."""
+    scene, lf = _bars(40.0 / 3.0)
+    out = refocus(lf, focus_m=lf.depth_m, aperture_mm=4 * lf.baseline_mm)
+    centre = lf.centre_view
+    for part in (np.s_[3:-3, 21:27], np.s_[3:-3, 3:13], np.s_[3:-3, 36:45]):
+        np.testing.assert_allclose(out[part], centre[part], atol=2e-5)
+    plain = refocus(lf, focus_m=1.0, aperture_mm=4 * lf.baseline_mm)
+    assert np.abs(plain[3:-3, 3:13] - centre[3:-3, 3:13]).mean() > 0.01
+
+
 def test_the_fast_path_equals_shift_and_add():
     _, lf = _bars(20.0, focus_m=2.0)
     fast = Refocuser(lf, pad_px=2, threads=2)

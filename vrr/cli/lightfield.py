@@ -171,7 +171,7 @@ def _cmd_depth(args):
     return 0
 
 
-def _with_flags(func):
+def with_action_flags(func):
     """Run ``func`` with this action's flags known, so messages name ``--focus-m`` where the
     API says `focus_m`."""
 
@@ -201,7 +201,7 @@ def add_lightfield(sub):
         q = actions.add_parser(name, help=help_text, description=description)
         q.add_argument("lf", metavar="LF", help="HCI light-field folder or .npy light field")
         q.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
-        q.set_defaults(func=_with_flags(func), lightfield_parser=q)
+        q.set_defaults(func=with_action_flags(func), lightfield_parser=q)
         return q
 
     def outputs(q, what="image"):
@@ -255,4 +255,4 @@ def add_lightfield(sub):
     return actions
 
 
-__all__ = ["add_lightfield"]
+__all__ = ["add_lightfield", "with_action_flags"]
