@@ -68,21 +68,29 @@ class _FourierShifter:
     content), on views padded by edge replication so the period's seam stays outside."""
 
     def __init__(self, views, max_shift: float):
+        from scipy import fft
+
+        self.fft = fft
         self.pad = int(np.ceil(max_shift)) + 2
         p = self.pad
-        self.h, self.w = views.shape[2:4]
-        padded = np.pad(views, ((0, 0), (0, 0), (p, p), (p, p), (0, 0)), mode="edge")
-        self.spectra = np.fft.rfft2(padded, axes=(2, 3))
-        hp, wp = padded.shape[2:4]
-        self.fy = np.fft.fftfreq(hp)[:, None, None]
-        self.fx = np.fft.rfftfreq(wp)[None, :, None]
+        rows, cols, self.h, self.w = views.shape[:4]
+        hp, wp = self.h + 2 * p, self.w + 2 * p
+        # single precision throughout: 9×9 views of 512² RGB take 0.3 GB of spectra
+        self.spectra = np.empty((rows, cols, hp, wp // 2 + 1, views.shape[4]), np.complex64)
+        for r in range(rows):
+            for c in range(cols):
+                padded = np.pad(views[r, c], ((p, p), (p, p), (0, 0)), mode="edge")
+                self.spectra[r, c] = fft.rfft2(padded.astype(np.float32), axes=(0, 1))
+        self.fy = np.fft.fftfreq(hp).astype(np.float32)[:, None, None]
+        self.fx = np.fft.rfftfreq(wp).astype(np.float32)[None, :, None]
         self.shape = (hp, wp)
 
     def shifted(self, r, c, dx, dy) -> np.ndarray:
-        phase = np.exp(-2j * np.pi * (self.fx * dx + self.fy * dy))
-        out = np.fft.irfft2(self.spectra[r, c] * phase, s=self.shape, axes=(0, 1))
+        phase = np.exp(np.complex64(-2j * np.pi) * (self.fx * np.float32(dx)
+                                                     + self.fy * np.float32(dy)))
+        out = self.fft.irfft2(self.spectra[r, c] * phase, s=self.shape, axes=(0, 1))
         p = self.pad
-        return out[p:p + self.h, p:p + self.w].astype(np.float32)
+        return np.ascontiguousarray(out[p:p + self.h, p:p + self.w], dtype=np.float32)
 
 
 def estimate_disparity(lightfield: LightField, *, disparity_range_px=DISPARITY_RANGE_PX,

@@ -171,8 +171,9 @@ class LightField:
         return -np.asarray(x_mm) / self.baseline_mm * d, np.asarray(y_mm) / self.baseline_mm * d
 
     def with_views(self, views, *, depth_m=None, name: str | None = None) -> LightField:
-        """The same geometry around other views (e.g. a crop of rows/cols of the grid keeps
-        the spacing but must stay odd and centred)."""
+        """A light field of the same geometry (baseline, pitch, focus distance, encoding) around
+        other views of the same grid size or a centred odd crop of it: ``views`` (rows, cols,
+        H, W, C), ``depth_m`` the centre view's depth or None."""
         return LightField(views, self.baseline_mm, self.pixel_pitch_rad, self.focus_distance_m,
                           depth_m=depth_m, encoding=self.encoding,
                           name=self.name if name is None else name)

@@ -28,6 +28,7 @@ from vrr.lightfield.aperture import APERTURES, aperture_weight
 from vrr.lightfield.depth import centre_disparity, forward_warp_disparity
 from vrr.lightfield.field import LightField
 from vrr.lightfield.resample import sample, translate
+from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX
 
 #: Refocus methods: ``isaksen`` fills the aperture between views (depth-guided), ``levoy`` is
 #: the synthetic aperture of Levoy & Hanrahan's light field: the sheared views averaged as they
@@ -136,6 +137,24 @@ def refocus(lightfield: LightField, *, focus_m, aperture_mm: float, aperture: st
     cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     out = np.zeros(lf.views.shape[2:], np.float32)
     total = 0.0
+    seen = {}  # per view: d − d′ of the surface it sees, in its refocused frame
+
+    def seen_by(rj, cj):
+        if (rj, cj) not in seen:
+            seen[rj, cj] = forward_warp_disparity(relative, steps_x=cj - c0, steps_y=r0 - rj)
+        return seen[rj, cj]
+
+    def lookup(rj, cj, gx, gy, rel, where=None):
+        """View (rj, cj) sampled where the sub-view's points lie, (gx, gy) grid steps from it
+        to the sub-view (x right, rows down); and whether it sees them (not occluded)."""
+        jx, jy = cj - c0, r0 - rj
+        uc, vc = (cols, rows) if where is None else (cols[where], rows[where])
+        dc = d_focus if np.ndim(d_focus) == 0 or where is None else d_focus[where]
+        u_ref, v_ref = uc + gx * rel, vc + gy * rel  # in the view's refocused frame
+        own = sample(seen_by(rj, cj)[..., None], u_ref, v_ref)[..., 0]
+        img = sample(lf.views[rj, cj], u_ref - jx * dc, v_ref + jy * dc, cubic=True)
+        return img, own <= rel + OCCLUSION_TOLERANCE_PX
+
     for r in range(lf.rows):
         for c in range(lf.cols):
             kx, ky = c - c0, r0 - r  # the view's position, steps (x right, y up)
@@ -146,17 +165,31 @@ def refocus(lightfield: LightField, *, focus_m, aperture_mm: float, aperture: st
                     if wk <= 0:
                         continue
                     # A point at q with disparity d lands at p = q − (sx, −sy)·(d − d′) in the
-                    # refocused sub-view and at p + (ox, oy)·(d − d′) + (−kx, ky)·d′ in view
-                    # (r, c): carry d − d′ to p (nearest surface first), then sample view (r, c)
-                    # there once (one resampling, so the focal surface stays as sharp as the
-                    # views).
+                    # refocused sub-view and at p + (ox, oy)·(d − d′) in view (r, c)'s
+                    # refocused frame: carry d − d′ to p (nearest surface first), then sample
+                    # view (r, c) there once (one resampling, so the focal surface stays as
+                    # sharp as the views). Where view (r, c) sees something nearer there (the
+                    # sub-view looks past an occluder's edge that hides the point from the
+                    # view), a neighbour on the sub-view's side that sees it is taken instead.
                     if ox == 0 and oy == 0:
-                        u, v = cols - kx * d_focus, rows + ky * d_focus
+                        img = sample(lf.views[r, c], cols - kx * d_focus, rows + ky * d_focus,
+                                     cubic=True)
                     else:
                         rel = forward_warp_disparity(relative, steps_x=sx, steps_y=sy)
-                        u = cols - kx * d_focus + ox * rel
-                        v = rows + ky * d_focus + oy * rel
-                    out += np.float32(wk) * sample(lf.views[r, c], u, v, cubic=True)
+                        img, ok = lookup(r, c, ox, oy, rel)
+                        hidden = ~ok
+                        for dr, dc in ((np.sign(oy), np.sign(ox)), (0, np.sign(ox)),
+                                       (np.sign(oy), 0)):
+                            rj, cj = r + int(dr), c + int(dc)
+                            if not hidden.any() or (dr, dc) == (0, 0) or not (
+                                    0 <= rj < lf.rows and 0 <= cj < lf.cols):
+                                continue
+                            alt, ok2 = lookup(rj, cj, ox - dc, oy - dr, rel[hidden], hidden)
+                            fixed = np.zeros_like(hidden)
+                            fixed[hidden] = ok2
+                            img[fixed] = alt[ok2]
+                            hidden &= ~fixed
+                    out += np.float32(wk) * img
                     total += wk
     return np.maximum(out / np.float32(total), 0.0)
 
