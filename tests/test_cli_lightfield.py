@@ -41,6 +41,18 @@ def test_info_describes_the_geometry(capsys, light_field):
     assert "a point at 1 m moves +1.000 px per view step" in out  # 20/1000·100·(1 − 1/2)
 
 
+def test_info_json_is_valid_json_even_at_infinity(capsys, tmp_path):
+    import json
+
+    lf = vrr.LightField(np.zeros((3, 3, 4, 6, 3)), 1.0, 0.01, float("inf"),
+                        depth_m=np.full((4, 6), np.inf))
+    path = vrr.write_npy_lightfield(tmp_path / "inf.npy", lf)
+    code, out, _ = run(capsys, "lightfield", "info", path, "--json")
+    info = json.loads(out)
+    assert code == 0 and info["focus_distance_m"] == "inf" and info["views"] == [3, 3]
+    assert info["depth"]["max_m"] == "inf"
+
+
 def test_refocus_and_view_write_what_the_api_renders(capsys, light_field, tmp_path):
     lf, path = light_field
     out = tmp_path / "r.exr"

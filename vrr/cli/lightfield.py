@@ -65,8 +65,14 @@ def _cmd_info(args):
     info["source"] = str(args.lf)
     r0, c0 = lf.centre_index
     near = lf.disparity_px(1.0)  # for scale
-    if args.json:
-        print(json.dumps(info, indent=2, default=float))
+    if args.json:  # JSON has no infinity: a focus at infinity is written "inf"
+        if math.isinf(info["focus_distance_m"]):
+            info["focus_distance_m"] = "inf"
+        if info["depth"] and math.isinf(info["depth"]["max_m"]):
+            info["depth"]["max_m"] = "inf"
+        if info["depth"] and math.isinf(info["depth"]["min_m"]):
+            info["depth"]["min_m"] = "inf"
+        print(json.dumps(info, indent=2, allow_nan=False))
         return 0
     lines = [
         f"light field   {args.lf} ({lf.encoding} views)",
