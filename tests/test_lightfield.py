@@ -11,7 +11,7 @@ import pytest
 import vrr
 from vrr import color
 from vrr.errors import VrrInputError
-from vrr.lightfield.formats import read_pfm
+from vrr.lightfield.formats import read_depth_map, read_pfm
 from vrr.lightfield.synthetic import layered_view
 from vrr.scenes.layers import bar, layered_scene, plane, texture
 
@@ -201,3 +201,31 @@ def test_a_light_field_refuses_views_it_cannot_hold():
         vrr.LightField(np.zeros((3, 3, 4, 4, 3)), 0.0, 0.01, 1.0)
     with pytest.raises(VrrInputError, match="depth_m"):
         vrr.LightField(np.zeros((3, 3, 4, 4, 3)), 1.0, 0.01, 1.0, depth_m=np.zeros((4, 4)))
+
+
+def _write_exr(path, pixels, names):
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "float")
+    spec.channelnames = tuple(names)
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec)
+    assert out.write_image(np.ascontiguousarray(pixels, dtype=np.float32))
+    out.close()
+
+
+def test_exr_views_are_linear_and_an_exr_depth_gives_its_z_channel(tmp_path):
+    folder = tmp_path / "exr"
+    folder.mkdir()
+    (folder / "parameters.cfg").write_text(_CFG.format(w=5, h=4, nx=1, ny=3, b="1"))
+    for k in range(3):
+        _write_exr(folder / f"input_Cam{k:03d}.exr", np.full((4, 5, 3), 0.25 * k + 2.0),
+                   ["R", "G", "B"])  # HDR values above 1 stay as they are
+    depth = np.full((4, 5, 2), 1.5, np.float32)
+    depth[..., 0] = 9.0  # a channel that is not Z
+    _write_exr(folder / "depth.exr", depth, ["A", "Z"])
+    lf = vrr.read_hci(folder, depth=folder / "depth.exr")
+    assert (lf.rows, lf.cols, lf.encoding) == (3, 1, "linear")
+    assert [float(lf.views[r, 0, 0, 0, 0]) for r in range(3)] == [2.0, 2.25, 2.5]
+    np.testing.assert_array_equal(lf.depth_m, 1.5)
+    with pytest.raises(VrrInputError, match=r"depth\.exr: the depth map is 5×4 px, the views "
+                                            r"are 6×4"):
+        read_depth_map(folder / "depth.exr", (4, 6))
