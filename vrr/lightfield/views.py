@@ -183,10 +183,9 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
     order = sorted((float(np.hypot(pos[r, c, 0] - sx, pos[r, c, 1] - sy)), r, c)
                     for r in range(lf.rows) for c in range(lf.cols))
     order = order[:max(k + 1, min(len(order), 4 * k + 4))]  # farther views are never needed
-    n = len(order)
-    visible = np.zeros((n, h, w), bool)
-    where = []
-    for i, (_, r, c) in enumerate(order):
+    visible, where = [], []
+    count = np.zeros((h, w), np.int32)
+    for _, r, c in order:  # nearest first, until every pixel has k + 1 visible views
         ox, oy = sx - pos[r, c, 0], sy - pos[r, c, 1]
         u = cols + ox * target  # the desired point in view (r, c)
         v = rows - oy * target
@@ -194,7 +193,12 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
         own = forward_warp_disparity(disparity, steps_x=pos[r, c, 0], steps_y=pos[r, c, 1])
         seen = sample(own[..., None], u, v)[..., 0]
         inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
-        visible[i] = (seen <= target + OCCLUSION_TOLERANCE_PX) & inside
+        visible.append((seen <= target + OCCLUSION_TOLERANCE_PX) & inside)
+        count += visible[-1]
+        if count.min() > k:
+            break
+    order = order[:len(visible)]
+    visible = np.array(visible)
     dist = np.array([d for d, _, _ in order], np.float32)
     # per pixel, the distance of the (k+1)-th nearest visible view (or beyond the last)
     rank = np.cumsum(visible, axis=0)
