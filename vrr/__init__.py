@@ -47,6 +47,9 @@ _API = {
     "KernelBank": "vrr.optics.psf",
     "ThinLens": "vrr.optics.camera",
     "EyeOptics": "vrr.optics.eye_optics",
+    "Lens": "vrr.optics.lens",
+    "read_lens": "vrr.optics.lens",
+    "trace_lens": "vrr.optics.raytrace",
     # scenes and images
     "Scene": "vrr.scenes.scene",
     "load_scene": "vrr.scenes.scene",
