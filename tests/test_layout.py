@@ -24,7 +24,7 @@ LAYERS = [
     ["vrr.engine.slicing", "vrr.engine.blur", "vrr.engine.strips", "vrr.engine.composite",
      "vrr.engine.tiles"],
     ["vrr.lightfield.field", "vrr.lightfield.resample", "vrr.lightfield.formats",
-     "vrr.lightfield.synthetic", "vrr.lightfield"],
+     "vrr.lightfield.synthetic", "vrr.lightfield.eye", "vrr.lightfield"],
     ["vrr.methods.common", "vrr.methods.quality", "vrr.methods.slices", "vrr.methods.potmesil",
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],

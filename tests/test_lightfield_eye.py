@@ -1,0 +1,137 @@
+"""A measured eye looking through a light field (issue 12 §3, docs/conventions.md §16 and §21).
+
+Oracles: a plane at the light field's zero-disparity depth (every view the same image) through a
+perfect eye is the image convolved with the geometric PSF of its defocus, the pixel-integrated
+disc; through a measured eye (aberrations, chromatic defocus, Stiles–Crawford) it is exactly what
+vrr.reference traces with the same rays; a layered light field through the eye matches
+vrr.reference on the same layers.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from vrr.errors import VrrInputError
+from vrr.lightfield.eye import diffraction_note, pupil_average, see_through
+from vrr.lightfield.field import LightField
+from vrr.lightfield.synthetic import layered_view, lightfield_from_layers
+from vrr.methods.reference import render_reference
+from vrr.optics.camera import disc_kernel
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.scenes.layers import bar, layered_scene, plane, texture
+
+EYE_FILE = "wavefronts/case_myope_-3D.csv"
+
+
+def _texture(h=48, w=48):
+    return texture("camera", shape=(h, w))
+
+
+def test_a_plane_through_a_perfect_eye_is_its_image_convolved_with_the_geometric_psf():
+    img = _texture()
+    pitch = 1e-3  # rad per pixel
+    optics = EyeOptics(None, pupil_mm=5.0, accommodation_d=1.0, lca=False)
+    f = 2.0  # the plane lies at the zero-disparity depth: every view is the same image
+    out = pupil_average(lambda x, y: img, optics.rays(1024, channels=3), shape=img.shape,
+                        focal_px=1 / pitch, focus_distance_m=f, accommodation_d=1.0)
+    diameter = 5.0 * abs(1.0 - 1 / f) * 1e-3 / pitch  # 2.5 px
+    kernel = disc_kernel(diameter)
+    expected = np.stack([ndimage.convolve(img[:, :, c].astype(np.float64), kernel, mode="nearest")
+                         for c in range(3)], axis=2)
+    err = np.abs(out - expected)
+    assert np.sqrt(np.mean(err ** 2)) < 2e-3 * np.ptp(img)
+    # and not the unblurred image, nor a disc twice as wide
+    assert np.sqrt(np.mean((img - expected) ** 2)) > 10 * np.sqrt(np.mean(err ** 2))
+    wide = np.stack([ndimage.convolve(img[:, :, c].astype(np.float64), disc_kernel(2 * diameter),
+                                      mode="nearest") for c in range(3)], axis=2)
+    assert np.sqrt(np.mean((wide - expected) ** 2)) > 5 * np.sqrt(np.mean(err ** 2))
+
+
+@pytest.mark.parametrize("options", [dict(), dict(sce=True, keep_tilt=True)])
+def test_a_plane_through_a_measured_eye_is_what_the_reference_traces(options):
+    """Same rays, same rule (∇W in pupil axes, patient view, LCA, SCE): equal to float error."""
+    img = _texture(40, 56)
+    pitch = 0.6e-3
+    eye = Eye.from_file(EYE_FILE)
+    scene = layered_scene([plane(img, depth_m=1.5)], pixel_pitch_rad=pitch)
+    a = 0.4
+    ref = render_reference(scene, eye, pupil_mm=4.0, accommodation_d=a, n_pupil=64, **options)
+    optics = EyeOptics(eye, pupil_mm=4.0, accommodation_d=a, **options)
+    out = pupil_average(lambda x, y: img, optics.rays(64, channels=3), shape=img.shape,
+                        focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a)
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-5)
+    # the eye's aberration matters here: the mirrored eye (OD ↔ OS) gives another image
+    mirrored = EyeOptics(eye.mirrored(), pupil_mm=4.0, accommodation_d=a, **options)
+    other = pupil_average(lambda x, y: img, mirrored.rays(64, channels=3), shape=img.shape,
+                          focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a)
+    assert np.abs(other - ref).max() > 0.02
+
+
+def test_exact_views_of_layers_through_the_eye_match_the_reference():
+    """The definition itself (views from every pupil point, exact) against vrr.reference's
+    displaced layers: they differ only by where sub-pixel positions are rounded."""
+    h = w = 48
+    bg = plane(_texture(h, w), depth_m=3.0)
+    fg = bar((h, w), depth_m=0.6, columns=(18, 28), colour=(0.9, 0.2, 0.1))
+    scene = layered_scene([fg, bg], fov_deg=3.0)
+    optics = EyeOptics(None, pupil_mm=4.0, accommodation_d=1 / 3.0)
+    f = 3.0  # the background has zero disparity: its views need no interpolation
+    out = pupil_average(lambda x, y: layered_view(scene, x_mm=x, y_mm=y, focus_distance_m=f),
+                        optics.rays(96, channels=3), shape=(h, w, 3),
+                        focal_px=1 / scene.pixel_pitch_rad, focus_distance_m=f,
+                        accommodation_d=optics.accommodation_d)
+    ref = render_reference(scene, None, pupil_mm=4.0, accommodation_d=1 / 3.0, n_pupil=96,
+                           interpolation="bilinear")
+    rms = float(np.sqrt(np.mean((out - ref) ** 2)))
+    assert rms < 0.01
+    # the foreground's blurred edge shows the background through it (not the bar's colour)
+    assert np.abs(out[:, 17, 1] - ref[:, 17, 1]).mean() < 0.02
+
+
+def test_the_pupil_must_fit_the_camera_grid():
+    views = np.ones((3, 3, 8, 8, 3), np.float32)
+    field = LightField(views, 1.0, 1e-3, 2.0)
+    with pytest.raises(VrrInputError, match="span only ±1 × ±1 mm"):
+        see_through(field, None, pupil_mm=3.0, accommodation_d=0.5, views="nearest")
+    with pytest.raises(VrrInputError, match="`views` must be one of"):
+        see_through(field, None, pupil_mm=2.0, accommodation_d=0.5, views="magic")
+    with pytest.raises(VrrInputError, match="takes no option 'step_d'"):
+        see_through(field, None, pupil_mm=2.0, accommodation_d=0.5, step_d=0.1)
+    with pytest.raises(VrrInputError, match="must be a vrr.LightField"):
+        see_through(views, None, pupil_mm=2.0, accommodation_d=0.5)
+
+
+def test_a_uniform_world_stays_uniform_through_the_nearest_views():
+    views = np.full((5, 5, 16, 16, 3), 0.25, np.float32)
+    field = LightField(views, 1.0, 1e-3, 2.0)
+    out = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=4.0, focus_m=1.0,
+                      views="nearest", n_pupil=32, sce=True)
+    assert out.dtype == np.float32 and out.shape == (16, 16, 3)
+    np.testing.assert_allclose(out, 0.25, rtol=1e-6)
+
+
+def test_the_nearest_views_are_shift_and_add_over_the_data_views_in_the_pupil():
+    h = w = 32
+    scene = layered_scene([bar((h, w), depth_m=0.5, columns=(12, 18)),
+                           plane(_texture(h, w), depth_m=2.0)], fov_deg=4.0)
+    field = lightfield_from_layers(scene, views=3, baseline_mm=1.5, focus_distance_m=2.0)
+    out = see_through(field, None, pupil_mm=3.0, accommodation_d=0.5, views="nearest",
+                      n_pupil=200, lca=False)
+    # every ray sits at one of the 9 views (or fewer, inside the 1.5 mm radius): the image is a
+    # weighted mean of the views themselves, each sheared to zero parallax at 2 m (= F: no shear)
+    flat = field.views.reshape(9, h, w, 3)
+    assert out.min() >= flat.min(axis=0).min() - 1e-6
+    weights, *_ = np.linalg.lstsq(flat.reshape(9, -1).T.astype(np.float64),
+                                  out.ravel().astype(np.float64), rcond=None)
+    fitted = (flat.reshape(9, -1).T @ weights).reshape(out.shape)
+    np.testing.assert_allclose(fitted, out, rtol=0, atol=1e-4)
+    assert math.isclose(weights.sum(), 1.0, abs_tol=1e-3)
+
+
+def test_the_diffraction_note_weighs_the_airy_disc_against_a_pixel():
+    assert "below a pixel" in diffraction_note(6.0, 1e-3)  # 0.23 mrad against 1 mrad
+    note = diffraction_note(2.0, 0.1e-3)  # 0.68 mrad against 0.1 mrad
+    assert "6.8 pixels" in note and "not modelled" in note

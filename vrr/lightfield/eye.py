@@ -1,0 +1,265 @@
+"""A measured eye looking through a light field: occlusion-correct by construction (issue 12 §3).
+
+The definition is docs/conventions.md, section 16 ("A measured eye through a light field") and
+section 21 (sampling): the pupil is centred on the centre view; pupil point p = (x, y) mm (pupil
+axes: x the patient's left, y up) uses the camera-plane point (−x, y). For each ray of the eye
+(:meth:`vrr.optics.eye_optics.EyeOptics.rays`: the sunflower pupil sampler, each ray's
+wavelength per channel, its chromatic defocus and Stiles–Crawford weight — the rays of
+``vrr.reference``) the view from that point (interpolated with depth, the lumigraph's way:
+:func:`vrr.lightfield.views.lumigraph_view`) is sheared so that the accommodation distance 1/A
+(plus the ray's chromatic defocus) has zero parallax and translated by the eye's transverse
+aberration +∇W(p) (mrad, tilt dropped unless kept): the view is read at
+
+    (column, row) + 10⁻³·f_px·((A_c − 1/F)·(x, y) + ∇W(p))          [px]
+
+(F the light field's zero-disparity depth, A_c = A + the ray's chromatic defocus), so a point at
+depth z moves by −10⁻³·f_px·(ΔD·(x, y) + ∇W(p)) with ΔD = A_c − 1/z: the ray rule of sections 6
+and 7, the same as :mod:`vrr.methods.reference`. The weighted average over the rays is the image.
+
+Where a nearer surface hides something in the centre view, the views from the rest of the pupil
+see it, so a blurred foreground's edge shows what lies behind it — what slicing one RGB-D image
+must guess. What limits it: the light field's views must span the pupil (a pupil wider than the
+camera grid is refused), and a view between data views is interpolated with a depth map, whose
+errors at occlusion edges carry over.
+
+Sub-pixel shifts are read from the nearest pixel (as the reference does by default): the average
+over the pupil converges to the geometric PSF integrated over the pixel, the convention of
+vrr's PSFs. Diffraction is not modelled (geometric optics): it matters where the Airy disc,
+2.44·λ/D, is not small against a pixel (:func:`diffraction_note`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from vrr.checks import callables, count
+from vrr.checks import seed as check_seed
+from vrr.errors import VrrInputError
+from vrr.lightfield.field import LightField, check_depth_map
+from vrr.optics.eye import Eye
+from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.pupil import Rays
+
+#: The eye's options, as for ``vrr.simulate`` (docs/conventions.md, sections 7–11).
+EYE_OPTIONS = ("pupil_mm", "focus_m", "accommodation_d", "age_years", "accommodation_max_d",
+               "monochromatic_nm", "lca", "keep_tilt", "correct", "sce")
+
+#: How the view from a pupil point is made from the light field's views.
+VIEWS = {
+    "lumigraph": "depth-corrected interpolation of the nearby views (Gortler et al.'s lumigraph)",
+    "levoy": "quadrilinear interpolation of the views (Levoy & Hanrahan), no depth",
+    "nearest": "the nearest data view, uninterpolated (a discrete aperture: ghosts where views "
+               "lie more than a pixel apart)",
+}
+
+
+def diffraction_note(pupil_mm: float, pixel_pitch_rad: float, wavelength_nm: float = 555.0
+                     ) -> str:
+    """One line: diffraction is not in a geometric render, and whether it would show.
+
+    The Airy disc (to its first dark ring) is ``2.44·λ/D`` rad across; against a pixel of
+    ``pixel_pitch_rad`` it is negligible below about one pixel. Pupil in mm, wavelength in nm.
+    """
+    airy = 2.44 * wavelength_nm * 1e-9 / (pupil_mm * 1e-3)
+    ratio = airy / pixel_pitch_rad
+    verdict = ("below a pixel: it would hardly show" if ratio < 1.0 else
+               f"{ratio:.1f} pixels: it would blur what is in focus, which this render shows "
+               "sharper than the eye sees it")
+    return (f"diffraction: not modelled (geometric optics, as vrr.reference); the Airy disc "
+            f"2.44·λ/D at {wavelength_nm:g} nm through {pupil_mm:g} mm is "
+            f"{airy * 1e3:.3g} mrad, the pixel {pixel_pitch_rad * 1e3:.3g} mrad: {verdict}")
+
+
+def pupil_average(view_from: Callable, rays: Rays, *, shape, focal_px: float,
+                  focus_distance_m: float, accommodation_d: float,
+                  progress: Callable | None = None) -> np.ndarray:
+    """The eye's image from views: the weighted average over ``rays`` of each ray's view, sheared
+    and translated (module notes).
+
+    Parameters
+    ----------
+    view_from : callable
+        ``view_from(x_mm, y_mm) -> (H, W, C)`` float32: the view from camera-plane point (x, y)
+        mm (x right, y up), zero disparity at ``focus_distance_m``. A light field's interpolated
+        views, or exact views of a layered scene (a reference).
+    rays : vrr.optics.pupil.Rays
+        The eye's rays (pupil points mm, slopes mrad, chromatic defocus D, weights).
+    shape : (H, W, C)
+    focal_px : float
+        Focal length in pixels (1/pixel pitch).
+    focus_distance_m : float
+        The views' zero-disparity depth F, m (inf allowed).
+    accommodation_d : float
+        The eye's accommodation A, D.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+    """
+    h, w, channels = shape
+    k = 1e-3 * focal_px  # px per mrad
+    f_d = 0.0 if math.isinf(focus_distance_m) else 1.0 / focus_distance_m
+    acc = np.zeros((h, w, channels), np.float64)
+    total = np.zeros(channels, np.float64)
+    n = rays.ux.size
+    for s in range(n):
+        view = np.asarray(view_from(-rays.ux[s], rays.uy[s]), dtype=np.float32)
+        groups: dict[float, list[int]] = {}
+        for ch in range(channels):
+            groups.setdefault(float(rays.defocus_d[s, ch]), []).append(ch)
+        for chroma, chans in groups.items():
+            g = accommodation_d + chroma - f_d
+            o_c = int(math.floor(k * (rays.gx[s] + g * rays.ux[s]) + 0.5))
+            o_r = int(math.floor(k * (rays.gy[s] + g * rays.uy[s]) + 0.5))
+            shifted = _read(view[:, :, chans], o_r, o_c)
+            acc[:, :, chans] += shifted * rays.weight[s, chans]
+        total += rays.weight[s]
+        if progress is not None:
+            progress(s + 1, n)
+    return (acc / total).astype(np.float32)
+
+
+def _read(image, o_r: int, o_c: int) -> np.ndarray:
+    """out(p) = image(p + o), whole pixels, edge pixels replicated."""
+    h, w = image.shape[:2]
+    rows = np.clip(np.arange(h) + o_r, 0, h - 1)
+    cols = np.clip(np.arange(w) + o_c, 0, w - 1)
+    return image[rows[:, None], cols[None, :]]
+
+
+def _view_source(field: LightField, views: str, depth_m):
+    """``view_from(x, y)`` over the light field."""
+    if views == "nearest":
+        r0, c0 = field.centre_index
+        b = field.baseline_mm
+
+        def nearest(x, y):
+            c = min(max(round(x / b) + c0, 0), field.cols - 1)
+            r = min(max(r0 - round(y / b), 0), field.rows - 1)
+            return field.views[r, c]
+
+        return nearest
+    from vrr.lightfield import views as novel  # the lumigraph, Levoy–Hanrahan
+
+    if views == "lumigraph":
+        return lambda x, y: novel.lumigraph_view(field, x_mm=x, y_mm=y, depth_m=depth_m)
+    return lambda x, y: novel.levoy_view(field, x_mm=x, y_mm=y)
+
+
+def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_m=None,
+                n_pupil: int = 64, views: str = "lumigraph", seed: int = 0,
+                explain: Callable | None = None, progress: Callable | None = None,
+                **eye_options) -> np.ndarray:
+    """What ``eye`` sees looking through ``field``: geometric optics, occlusion-correct.
+
+    Parameters
+    ----------
+    field : vrr.lightfield.field.LightField
+        The light field; its centre view is the eye's position and framing.
+    eye : vrr.optics.eye.Eye, vrr.optics.eye_optics.EyeOptics or None
+        The measured eye (default aberration-free) with the options below, or an EyeOptics.
+    pupil_mm, focus_m, accommodation_d, age_years, accommodation_max_d, monochromatic_nm, lca,
+    keep_tilt, correct, sce
+        As for ``vrr.simulate``: pupil diameter (mm, within the camera grid), fixation (m) or
+        accommodation (D), amplitude, one wavelength (nm), chromatic aberration (default on),
+        tilt, correction, Stiles–Crawford weights.
+    depth_m : ndarray (H, W), optional
+        Depth of the centre view, metres, for the lumigraph's interpolation; default the field's
+        own, else estimated from the light field (``explain`` says so).
+    n_pupil : int
+        Rays (pupil points) per channel, ≥ 1; one interpolated view each.
+    views : {'lumigraph', 'levoy', 'nearest'}
+        How the view from a pupil point is interpolated (:data:`VIEWS`).
+    seed : int
+        The pupil sampler's replica (0: the plain sunflower spiral).
+    explain, progress : callable, optional
+        ``explain(line)``: the set-up; ``progress(done, total)`` after each pupil point.
+
+    Returns
+    -------
+    ndarray, float32, shape (H, W, C)
+        Linear light, framed as the centre view (patient's view: column 0 on the left).
+    """
+    if not isinstance(field, LightField):
+        raise VrrInputError(f"`field` must be a vrr.LightField (vrr.load_lightfield); got "
+                            f"{type(field).__name__}")
+    callables(explain=explain, progress=progress)
+    n = count(n_pupil, "n_pupil")
+    seed = check_seed(seed)
+    if views not in VIEWS:
+        raise VrrInputError(f"`views` must be one of {', '.join(map(repr, VIEWS))}; got "
+                            f"{views!r}")
+    optics = eye_optics(eye, eye_options)
+    channels = field.channels
+    state, _ = optics.light(channels)
+    radius = state.pupil_mm / 2.0
+    reach_x = (field.cols - 1) / 2 * field.baseline_mm
+    reach_y = (field.rows - 1) / 2 * field.baseline_mm
+    if radius > min(reach_x, reach_y) * (1 + 1e-9):
+        raise VrrInputError(f"`pupil_mm` {state.pupil_mm:g}: the light field's views span only "
+                            f"±{reach_x:g} × ±{reach_y:g} mm around the centre view; give a pupil "
+                            f"of at most {2 * min(reach_x, reach_y):g} mm (or a light field with "
+                            "a wider camera grid)")
+    depth, how = _depth(field, depth_m, views)
+    rays = optics.rays(n, channels=channels, seed=seed)
+    if views == "nearest":  # each pupil point moves to its data view (the parallax it has)
+        b = field.baseline_mm
+        rays = replace(rays, ux=np.floor(rays.ux / b + 0.5) * b, uy=np.floor(rays.uy / b + 0.5) * b)
+    if explain is not None:
+        optics.explain(explain, channels=channels)
+        explain(f"light field: {field.cols}×{field.rows} views {field.baseline_mm:g} mm apart, "
+                f"{field.width}×{field.height} px, pixel {field.pixel_pitch_rad * 1e3:.4g} mrad, "
+                f"zero disparity at {field.focus_distance_m:g} m")
+        explain(f"views: one per pupil point, {VIEWS[views]}" + (f"; depth {how}" if how else ""))
+        explain(f"rays: {n} sunflower pupil points per channel, seed {seed}; each view sheared "
+                f"to zero parallax at 1/A = {_metres(state.accommodation_d)} and moved by ∇W(p) "
+                "(nearest pixel)")
+        explain(diffraction_note(state.pupil_mm, field.pixel_pitch_rad,
+                                 optics.eye.wavelength_nm))
+    view_from = _view_source(field, views, depth)
+    return pupil_average(view_from, rays, shape=(field.height, field.width, channels),
+                         focal_px=field.focal_px, focus_distance_m=field.focus_distance_m,
+                         accommodation_d=state.accommodation_d, progress=progress)
+
+
+def _metres(vergence_d: float) -> str:
+    return "inf" if vergence_d <= 0 else f"{1.0 / vergence_d:.4g} m"
+
+
+def _depth(field: LightField, depth_m, views: str):
+    if views != "lumigraph":
+        return None, ""
+    if depth_m is not None:
+        return check_depth_map(depth_m, (field.height, field.width), "`depth_m`"), "given"
+    if field.depth_m is not None:
+        return field.depth_m, "the light field's own"
+    from vrr.lightfield.depth import estimate_depth  # A's plane sweep
+
+    return estimate_depth(field), "estimated from the light field (no depth map given)"
+
+
+def eye_optics(eye, options: dict) -> EyeOptics:
+    """An :class:`EyeOptics` from ``eye`` and the ``simulate``-style options (or ``eye`` itself
+    when it is one and no options are given)."""
+    unknown = sorted(set(options) - set(EYE_OPTIONS))
+    if unknown:
+        raise VrrInputError(f"see_through takes no option {', '.join(map(repr, unknown))}")
+    if isinstance(eye, EyeOptics):
+        if options:
+            raise VrrInputError(f"{', '.join(map(repr, sorted(options)))}: an EyeOptics already "
+                                "holds the eye's options; give them to EyeOptics")
+        return eye
+    if eye is not None and not isinstance(eye, Eye):
+        raise VrrInputError(f"`eye` must be a vrr.Eye, a vrr.EyeOptics or None; got "
+                            f"{type(eye).__name__}")
+    if "pupil_mm" not in options:
+        raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
+    return EyeOptics(eye, **options)
+
+
+__all__ = ["see_through", "pupil_average", "diffraction_note", "eye_optics", "EYE_OPTIONS",
+           "VIEWS"]
