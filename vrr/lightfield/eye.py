@@ -143,11 +143,11 @@ def _view_source(field: LightField, views: str, depth_m):
             return field.views[r, c]
 
         return nearest
-    from vrr.lightfield import views as novel  # the lumigraph, Levoy–Hanrahan
+    from vrr.lightfield.views import levoy_view, lumigraph_view  # new views (the survey's §5)
 
     if views == "lumigraph":
-        return lambda x, y: novel.lumigraph_view(field, x_mm=x, y_mm=y, depth_m=depth_m)
-    return lambda x, y: novel.levoy_view(field, x_mm=x, y_mm=y)
+        return lambda x, y: lumigraph_view(field, x_mm=x, y_mm=y, depth_m=depth_m)
+    return lambda x, y: levoy_view(field, x_mm=x, y_mm=y)
 
 
 def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_m=None,
