@@ -203,6 +203,23 @@ class Lens:
         diameter = self.surfaces[k].aperture_mm / abs(a)
         return float(z_pupil), float(diameter)
 
+    def exit_pupil(self) -> tuple[float, float]:
+        """The paraxial image of the stop seen from the film: (z of its centre, diameter), mm,
+        in lens coordinates. A ray from the film aimed at a point of the exit pupil passes the
+        corresponding point of the stop."""
+        k = self.stop_index
+        z = self.vertices_mm
+        n_before = self.indices_before
+        m = np.eye(2)  # from just after the stop (in its medium) to just after the last vertex
+        for i in range(k + 1, len(self.surfaces)):
+            m = np.array([[1.0, (z[i] - z[i - 1]) / n_before[i]], [0.0, 1.0]]) @ m
+            m = np.array([[1.0, 0.0], [-self.surfaces[i].power(n_before[i]), 1.0]]) @ m
+        # the chief ray (height 0 at the stop) crosses the axis at z_last + t; the stop's rim
+        # (a ray parallel inside) lands at the magnification a + t·c there
+        (a, b), (c, d) = m
+        t = -b / d if d != 0 else 0.0
+        return float(z[-1] + t), float(self.surfaces[k].aperture_mm * abs(a + t * c))
+
     def system_matrix_to(self, z_mm: float) -> np.ndarray:
         """Paraxial matrix from the first vertex (object space, (y, u)) to the plane z (mm)
         inside the lens, after refraction at every vertex before it."""
