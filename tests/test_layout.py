@@ -29,7 +29,8 @@ LAYERS = [
     ["vrr.methods.common", "vrr.methods.quality", "vrr.methods.slices", "vrr.methods.potmesil",
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],
-    ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.render", "vrr.cli.main", "vrr.cli",
+    ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.lightfield_eye", "vrr.cli.render", "vrr.cli.main",
+     "vrr.cli",
      "vrr.cli.__main__"],
 ]
 RANK = {name: (i, j) for i, layer in enumerate(LAYERS) for j, name in enumerate(layer)}

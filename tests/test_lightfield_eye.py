@@ -135,3 +135,53 @@ def test_the_diffraction_note_weighs_the_airy_disc_against_a_pixel():
     assert "below a pixel" in diffraction_note(6.0, 1e-3)  # 0.23 mrad against 1 mrad
     note = diffraction_note(2.0, 0.1e-3)  # 0.68 mrad against 0.1 mrad
     assert "6.8 pixels" in note and "not modelled" in note
+
+
+def _run(capsys, *argv):
+    from vrr.cli.main import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def lf_file(tmp_path):
+    from vrr.lightfield.formats import write_npy_lightfield
+
+    scene = layered_scene([bar((24, 24), depth_m=0.8, columns=(9, 14)),
+                           plane(_texture(24, 24), depth_m=2.0)], fov_deg=3.0)
+    field = lightfield_from_layers(scene, views=5, baseline_mm=1.0, focus_distance_m=2.0)
+    path = tmp_path / "lf.npy"
+    write_npy_lightfield(path, field)
+    return path, field
+
+
+def test_vrr_simulate_lightfield_writes_what_see_through_renders(tmp_path, capsys, lf_file):
+    from vrr.scenes.io import read_image
+
+    path, field = lf_file
+    out = tmp_path / "eye.exr"
+    code, _, err = _run(capsys, "simulate", "--lightfield", str(path), "--eye", EYE_FILE,
+                        "--pupil-mm", "3", "--focus-m", "1", "--views", "nearest",
+                        "--n-pupil", "16", "--explain", "--quiet", "--out", str(out))
+    assert code == 0, err
+    assert "diffraction: not modelled" in err and "Airy disc" in err
+    expected = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=3.0, focus_m=1.0,
+                           views="nearest", n_pupil=16)
+    np.testing.assert_allclose(read_image(out)[0], expected, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--pupil-mm", "6"], "span only ±2 × ±2 mm"),
+    (["--pupil-mm", "3", "--fov-deg", "3"], "--fov-deg: it does not apply to --lightfield"),
+    (["--pupil-mm", "3", "--scene", "demo:motorcycle"], "give one of them"),
+    (["--pupil-mm", "3", "--optics", "thinlens"], "vrr lightfield refocus"),
+])
+def test_vrr_simulate_lightfield_mistakes_are_one_line(tmp_path, capsys, lf_file, extra, message):
+    path, _ = lf_file
+    code, _, err = _run(capsys, "simulate", "--lightfield", str(path), "--focus-m", "1",
+                        "--views", "nearest", "--quiet", "--out", str(tmp_path / "o.png"),
+                        *extra)
+    assert code == 2
+    assert message in err and err.count("\n") == 1

@@ -127,3 +127,33 @@ def test_a_lens_wider_than_the_camera_grid_is_refused_with_a_stop_that_fits(fiel
         heidrich_image(field, lens, focus_m=2.0)
     with pytest.raises(VrrInputError, match="focus at infinity"):
         exact_image(field, thin_lens(50.0, aperture_mm=2.0), focus_m=math.inf)
+
+
+def _lens_command(argv):
+    import argparse
+
+    from vrr.cli.lightfield_eye import add_lens
+
+    parser = argparse.ArgumentParser()
+    add_lens(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_vrr_lightfield_lens_writes_the_model_image(tmp_path, field):
+    from vrr.lightfield.formats import write_npy_lightfield
+    from vrr.scenes.io import read_image
+
+    path = tmp_path / "lf.npy"
+    write_npy_lightfield(path, field)
+    lens_file = tmp_path / "ideal.lens"  # a plano-convex lens the camera grid can hold
+    lens_file.write_text("radius_mm thickness_mm nd aperture_mm\n51.7 2 1.517 6\n"
+                         "inf 0.5 air 6\nstop 0 air 3.5\n", encoding="utf-8")
+    out = tmp_path / "lens.exr"
+    assert _lens_command(["lens", str(path), "--lens", str(lens_file), "--focus-m", "2",
+                          "--n-rays", "16", "--quiet", "--out", str(out)]) == 0
+    expected = heidrich_image(field, read_lens(lens_file), focus_m=2.0, n_rays=16)
+    np.testing.assert_allclose(read_image(out)[0], expected, rtol=0, atol=1e-6)
+    with pytest.raises(VrrInputError, match="exists"):
+        _lens_command(["lens", str(path), "--lens", str(lens_file), "--focus-m", "2",
+                       "--out", str(out)])

@@ -23,6 +23,7 @@ from vrr.cli.common import (
     simulation_optics,
     size,
 )
+from vrr.cli.lightfield_eye import add_simulate_lightfield, simulate_lightfield
 from vrr.errors import VrrInputError
 
 #: The rendering options of ``vrr simulate`` and the method option (vrr.methods) each one sets.
@@ -56,6 +57,11 @@ def _check_render_options(args):
 
 def _cmd_simulate(args):
     from vrr.files import check_output
+
+    if args.lightfield is not None:  # an eye through a light field: vrr/cli/lightfield_eye.py
+        return simulate_lightfield(args)
+    if args.scene is None:
+        raise VrrInputError("give --scene SCENE (an image with depth) or --lightfield LF")
 
     inputs = [args.scene, args.depth, args.disparity, args.eye]
     inputs = [p for p in inputs if p and not str(p).startswith("demo:")]
@@ -120,6 +126,7 @@ def add_simulate(sub):
                        description="Render a scene with depth as a measured eye sees it, focused "
                                    "at a distance (blurring by discrete depth, 1/8 D slices).")
     add_scene_optics(p)
+    add_simulate_lightfield(p)
     g = p.add_argument_group("rendering")
     g.add_argument("--method", choices=("slices", "potmesil", "rokita", "shinya", "reference"),
                    default="slices",
