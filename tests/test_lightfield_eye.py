@@ -36,7 +36,8 @@ def test_a_plane_through_a_perfect_eye_is_its_image_convolved_with_the_geometric
     optics = EyeOptics(None, pupil_mm=5.0, accommodation_d=1.0, lca=False)
     f = 2.0  # the plane lies at the zero-disparity depth: every view is the same image
     out = pupil_average(lambda x, y: img, optics.rays(1024, channels=3), shape=img.shape,
-                        focal_px=1 / pitch, focus_distance_m=f, accommodation_d=1.0)
+                        focal_px=1 / pitch, focus_distance_m=f, accommodation_d=1.0,
+                        shift="nearest")
     diameter = 5.0 * abs(1.0 - 1 / f) * 1e-3 / pitch  # 2.5 px
     kernel = disc_kernel(diameter)
     expected = np.stack([ndimage.convolve(img[:, :, c].astype(np.float64), kernel, mode="nearest")
@@ -61,12 +62,14 @@ def test_a_plane_through_a_measured_eye_is_what_the_reference_traces(options):
     ref = render_reference(scene, eye, pupil_mm=4.0, accommodation_d=a, n_pupil=64, **options)
     optics = EyeOptics(eye, pupil_mm=4.0, accommodation_d=a, **options)
     out = pupil_average(lambda x, y: img, optics.rays(64, channels=3), shape=img.shape,
-                        focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a)
+                        focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a,
+                        shift="nearest")
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-5)
     # the eye's aberration matters here: the mirrored eye (OD ↔ OS) gives another image
     mirrored = EyeOptics(eye.mirrored(), pupil_mm=4.0, accommodation_d=a, **options)
     other = pupil_average(lambda x, y: img, mirrored.rays(64, channels=3), shape=img.shape,
-                          focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a)
+                          focal_px=1 / pitch, focus_distance_m=1.5, accommodation_d=a,
+                          shift="nearest")
     assert np.abs(other - ref).max() > 0.02
 
 
@@ -82,7 +85,7 @@ def test_exact_views_of_layers_through_the_eye_match_the_reference():
     out = pupil_average(lambda x, y: layered_view(scene, x_mm=x, y_mm=y, focus_distance_m=f),
                         optics.rays(96, channels=3), shape=(h, w, 3),
                         focal_px=1 / scene.pixel_pitch_rad, focus_distance_m=f,
-                        accommodation_d=optics.accommodation_d)
+                        accommodation_d=optics.accommodation_d, shift="nearest")
     ref = render_reference(scene, None, pupil_mm=4.0, accommodation_d=1 / 3.0, n_pupil=96,
                            interpolation="bilinear")
     rms = float(np.sqrt(np.mean((out - ref) ** 2)))
@@ -185,3 +188,33 @@ def test_vrr_simulate_lightfield_mistakes_are_one_line(tmp_path, capsys, lf_file
                         *extra)
     assert code == 2
     assert message in err and err.count("\n") == 1
+
+
+def test_the_cubic_shift_keeps_content_in_focus_sharp():
+    """A plane at the accommodation distance but off the light field's zero-disparity plane: each
+    view holds it at a fractional parallax that the shear cancels. Read by cubic convolution the
+    average stays the plane itself (a smooth pattern: Keys's kernel is nearly exact); rounded to
+    the nearest pixel it is blurred by the half-pixel jitter."""
+    h, w, pitch, f_lf, a = 32, 40, 1e-3, 1.0, 0.5
+    cols = np.arange(w)[None, :, None]
+    rows = np.arange(h)[:, None, None]
+
+    def pattern(dc, dr):
+        return (0.5 + 0.4 * np.sin(2 * np.pi * (cols - dc) / 9.0) * np.cos(
+            2 * np.pi * (rows - dr) / 11.0)) * np.ones((1, 1, 3))
+
+    k = 1e-3 / pitch
+    g = 1.0 / 2.0 - 1.0 / f_lf  # the plane at 2 m = 1/A, parallax against F = 1 m
+
+    def view_from(x, y):  # a point of the plane moves by (−x, +y)·k·g in the view from (x, y)
+        return pattern(-x * k * g, y * k * g).astype(np.float32)
+
+    optics = EyeOptics(None, pupil_mm=4.0, accommodation_d=a, lca=False)
+    rays = optics.rays(128, channels=3)
+    common = dict(shape=(h, w, 3), focal_px=1 / pitch, focus_distance_m=f_lf, accommodation_d=a)
+    cubic = pupil_average(view_from, rays, shift="cubic", **common)
+    nearest = pupil_average(view_from, rays, shift="nearest", **common)
+    sharp = pattern(0.0, 0.0)[2:-2, 2:-2]
+    err_cubic = np.abs(cubic[2:-2, 2:-2] - sharp).max()
+    err_nearest = np.abs(nearest[2:-2, 2:-2] - sharp).max()
+    assert err_cubic < 3e-3 and err_cubic < 0.2 * err_nearest, (err_cubic, err_nearest)

@@ -40,6 +40,7 @@ from vrr.checks import callables, count
 from vrr.checks import seed as check_seed
 from vrr.errors import VrrInputError
 from vrr.lightfield.field import LightField, check_depth_map
+from vrr.lightfield.resample import sample
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics
 from vrr.optics.pupil import Rays
@@ -54,6 +55,14 @@ VIEWS = {
     "levoy": "quadrilinear interpolation of the views (Levoy & Hanrahan), no depth",
     "nearest": "the nearest data view, uninterpolated (a discrete aperture: ghosts where views "
                "lie more than a pixel apart)",
+}
+
+
+#: How each ray's view is moved by its sub-pixel shear and aberration.
+SHIFTS = {
+    "cubic": "Keys's cubic convolution: sharp, so content in focus keeps the views' sharpness",
+    "nearest": "the nearest pixel: converges to the pixel-integrated PSF (as vrr.reference), but "
+               "jitters content in focus by up to half a pixel",
 }
 
 
@@ -74,8 +83,9 @@ def diffraction_note(pupil_mm: float, pixel_pitch_rad: float, wavelength_nm: flo
             f"{airy * 1e3:.3g} mrad, the pixel {pixel_pitch_rad * 1e3:.3g} mrad: {verdict}")
 
 
-def pupil_average(view_from: Callable, rays: Rays, *, shape, focal_px: float,
+def pupil_average(view_from: Callable | None, rays: Rays, *, shape, focal_px: float,
                   focus_distance_m: float, accommodation_d: float,
+                  view_at: Callable | None = None, shift: str = "cubic",
                   progress: Callable | None = None) -> np.ndarray:
     """The eye's image from views: the weighted average over ``rays`` of each ray's view, sheared
     and translated (module notes).
@@ -95,27 +105,46 @@ def pupil_average(view_from: Callable, rays: Rays, *, shape, focal_px: float,
         The views' zero-disparity depth F, m (inf allowed).
     accommodation_d : float
         The eye's accommodation A, D.
+    view_at : callable, optional
+        Instead of ``view_from``: ``view_at(x_mm, y_mm, dcol, drow) -> (H, W, C)``, the view from
+        (x, y) read at every pixel + (dcol, drow) px (fractional): a view that can be evaluated
+        anywhere (exact views of layers) is then sampled once, with no rounding — the ground
+        truth of the definition.
 
     Returns
     -------
     ndarray, float32, shape (H, W, C)
     """
     h, w, channels = shape
+    if shift not in SHIFTS:
+        raise VrrInputError(f"`shift` must be one of {', '.join(map(repr, SHIFTS))}; got "
+                            f"{shift!r}")
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     k = 1e-3 * focal_px  # px per mrad
     f_d = 0.0 if math.isinf(focus_distance_m) else 1.0 / focus_distance_m
     acc = np.zeros((h, w, channels), np.float64)
     total = np.zeros(channels, np.float64)
     n = rays.ux.size
+    if (view_from is None) == (view_at is None):
+        raise VrrInputError("give one of `view_from` and `view_at`")
     for s in range(n):
-        view = np.asarray(view_from(-rays.ux[s], rays.uy[s]), dtype=np.float32)
+        x, y = -rays.ux[s], rays.uy[s]
+        view = None if view_from is None else np.asarray(view_from(x, y), dtype=np.float32)
         groups: dict[float, list[int]] = {}
         for ch in range(channels):
             groups.setdefault(float(rays.defocus_d[s, ch]), []).append(ch)
         for chroma, chans in groups.items():
             g = accommodation_d + chroma - f_d
-            o_c = int(math.floor(k * (rays.gx[s] + g * rays.ux[s]) + 0.5))
-            o_r = int(math.floor(k * (rays.gy[s] + g * rays.uy[s]) + 0.5))
-            shifted = _read(view[:, :, chans], o_r, o_c)
+            o_c = k * (rays.gx[s] + g * rays.ux[s])
+            o_r = k * (rays.gy[s] + g * rays.uy[s])
+            if view is None:
+                shifted = np.asarray(view_at(x, y, o_c, o_r), np.float32)[:, :, chans]
+            elif shift == "nearest":
+                shifted = _read(view[:, :, chans], int(math.floor(o_r + 0.5)),
+                                int(math.floor(o_c + 0.5)))
+            else:
+                shifted = sample(view[:, :, chans], cols + np.float32(o_c),
+                                 rows + np.float32(o_r), cubic=True)
             acc[:, :, chans] += shifted * rays.weight[s, chans]
         total += rays.weight[s]
         if progress is not None:
@@ -151,7 +180,7 @@ def _view_source(field: LightField, views: str, depth_m):
 
 
 def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_m=None,
-                n_pupil: int = 64, views: str = "lumigraph", seed: int = 0,
+                n_pupil: int = 64, views: str = "lumigraph", shift: str = "cubic", seed: int = 0,
                 explain: Callable | None = None, progress: Callable | None = None,
                 **eye_options) -> np.ndarray:
     """What ``eye`` sees looking through ``field``: geometric optics, occlusion-correct.
@@ -174,6 +203,8 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
         Rays (pupil points) per channel, ≥ 1; one interpolated view each.
     views : {'lumigraph', 'levoy', 'nearest'}
         How the view from a pupil point is interpolated (:data:`VIEWS`).
+    shift : {'cubic', 'nearest'}
+        How each ray's view is moved by its sub-pixel shear and aberration (:data:`SHIFTS`).
     seed : int
         The pupil sampler's replica (0: the plain sunflower spiral).
     explain, progress : callable, optional
@@ -190,6 +221,9 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
     callables(explain=explain, progress=progress)
     n = count(n_pupil, "n_pupil")
     seed = check_seed(seed)
+    if shift not in SHIFTS:
+        raise VrrInputError(f"`shift` must be one of {', '.join(map(repr, SHIFTS))}; got "
+                            f"{shift!r}")
     if views not in VIEWS:
         raise VrrInputError(f"`views` must be one of {', '.join(map(repr, VIEWS))}; got "
                             f"{views!r}")
@@ -217,13 +251,13 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
         explain(f"views: one per pupil point, {VIEWS[views]}" + (f"; depth {how}" if how else ""))
         explain(f"rays: {n} sunflower pupil points per channel, seed {seed}; each view sheared "
                 f"to zero parallax at 1/A = {_metres(state.accommodation_d)} and moved by ∇W(p) "
-                "(nearest pixel)")
+                f"({SHIFTS[shift]})")
         explain(diffraction_note(state.pupil_mm, field.pixel_pitch_rad,
                                  optics.eye.wavelength_nm))
     view_from = _view_source(field, views, depth)
     return pupil_average(view_from, rays, shape=(field.height, field.width, channels),
                          focal_px=field.focal_px, focus_distance_m=field.focus_distance_m,
-                         accommodation_d=state.accommodation_d, progress=progress)
+                         accommodation_d=state.accommodation_d, shift=shift, progress=progress)
 
 
 def _metres(vergence_d: float) -> str:
@@ -262,4 +296,4 @@ def eye_optics(eye, options: dict) -> EyeOptics:
 
 
 __all__ = ["see_through", "pupil_average", "diffraction_note", "eye_optics", "EYE_OPTIONS",
-           "VIEWS"]
+           "VIEWS", "SHIFTS"]
