@@ -98,6 +98,9 @@ def test_a_uniform_field_falls_off_as_cos4(field):
     wide = LightField(white.views, 0.5, math.radians(30.0) / W, 2.0)  # a 30° field
     image = exact_image(wide, thin_lens(50.0, aperture_mm=2.0), focus_m=2.0, n_rays=64)
     assert image[H // 2, W // 2, 0] == pytest.approx(1.0, abs=2e-3)
+    # the model interpolates only which rays pass; the weights it computes per pixel
+    model = heidrich_image(wide, thin_lens(50.0, aperture_mm=2.0), focus_m=2.0, n_rays=64)
+    np.testing.assert_allclose(model, image, rtol=0, atol=1e-5)
     for r, c in ((0, 0), (H // 2, 0), (5, 30)):
         tx = (c - (W - 1) / 2) * wide.pixel_pitch_rad
         ty = (r - (H - 1) / 2) * wide.pixel_pitch_rad

@@ -145,12 +145,17 @@ class LensCamera:
         m, n = film.shape[0], rear.shape[0]
         o = np.repeat(film, n, axis=0)
         d = np.tile(rear, (m, 1)) - o
-        dist2 = np.sum(d * d, axis=1)
-        weight = d[:, 2] ** 2 / dist2 ** 2
         out = trace_lens(self.lens, RayBundle.make(o, d), backwards=True)
-        weight = np.where(out.alive, weight, 0.0)
-        return (out.origins.reshape(m, n, 3), out.directions.reshape(m, n, 3),
-                weight.reshape(m, n))
+        weight = np.where(out.alive.reshape(m, n), self.film_weights(film, rear), 0.0)
+        return out.origins.reshape(m, n, 3), out.directions.reshape(m, n, 3), weight
+
+    @staticmethod
+    def film_weights(film: np.ndarray, rear: np.ndarray) -> np.ndarray:
+        """The radiometric weight cos θ·cos θ′/d² = Δz²/d⁴ of each film point (m, 3) and aim
+        point (n, 3), mm⁻²: (m, n)."""
+        d = rear[None, :, :] - film[:, None, :]
+        dist2 = np.sum(d * d, axis=-1)
+        return d[..., 2] ** 2 / dist2 ** 2
 
     def crossings(self, origins, directions):
         """Where object-space rays cross the camera plane: (x, y) mm in light-field axes."""
@@ -458,8 +463,13 @@ def heidrich_image(field: LightField, lens: Lens, *, focus_m: float, stop_mm=Non
         def lerp(a, idx=idx, wts=wts):
             return np.einsum("mk,mk...->m...", wts, a[idx])
 
-        v, x, y, wt = lerp(cells.centres), lerp(cells.x_mm), lerp(cells.y_mm), \
-            lerp(cells.weights)
+        # the film-side geometry is exact and cheap: only the lens's transmission (which rays
+        # pass its apertures) is interpolated, the cos·cos/d² weight computed per pixel
+        rr, cc = np.meshgrid(np.arange(r0, r1, dtype=np.float64),
+                             np.arange(w, dtype=np.float64), indexing="ij")
+        film = camera.film_points(cc.ravel(), rr.ravel())
+        v, x, y = lerp(cells.centres), lerp(cells.x_mm), lerp(cells.y_mm)
+        wt = lerp((cells.weights > 0).astype(np.float64)) * camera.film_weights(film, rear)
         d = _model_rays(camera, v, x, y)
         u, vv = camera.pixels(x, y, d)
         lum = radiance(field, x, y, u, vv)
