@@ -72,6 +72,9 @@ _API = {
     "lumigraph_view": "vrr.lightfield.views",
     "bilinear_view": "vrr.lightfield.views",
     "estimate_depth": "vrr.lightfield.depth",
+    "see_through": "vrr.lightfield.eye",
+    "heidrich_image": "vrr.lightfield.heidrich",
+    "exact_lens_image": "vrr.lightfield.heidrich",
     # rendering
     "simulate": "vrr.methods.slices",
     "render": "vrr.methods",

@@ -238,6 +238,11 @@ def _stopped(lens: Lens, stop_mm) -> Lens:
     return lens.with_stop(check_number(stop_mm, "stop_mm", "mm"))
 
 
+def exact_lens_image(field: LightField, lens: Lens, **options) -> np.ndarray:
+    """:func:`exact_image` under the facade's name (``vrr.exact_lens_image``)."""
+    return exact_image(field, lens, **options)
+
+
 def exact_image(field: LightField, lens: Lens, *, focus_m: float, stop_mm=None,
                 n_rays: int = 64, rows_per_batch: int = 8,
                 progress: Callable | None = None) -> np.ndarray:
@@ -479,5 +484,5 @@ def heidrich_image(field: LightField, lens: Lens, *, focus_m: float, stop_mm=Non
     return out
 
 
-__all__ = ["LensCamera", "radiance", "exact_image", "heidrich_image", "fit_centre",
-           "model_error_mrad", "film_cells", "Cells", "PUPIL_MARGIN"]
+__all__ = ["LensCamera", "radiance", "exact_image", "exact_lens_image", "heidrich_image",
+           "fit_centre", "model_error_mrad", "film_cells", "Cells", "PUPIL_MARGIN"]
