@@ -31,11 +31,11 @@ def _texture(h=48, w=48):
 
 
 def test_a_plane_through_a_perfect_eye_is_its_image_convolved_with_the_geometric_psf():
-    img = _texture()
+    img = _texture(32, 32)
     pitch = 1e-3  # rad per pixel
     optics = EyeOptics(None, pupil_mm=5.0, accommodation_d=1.0, lca=False)
     f = 2.0  # the plane lies at the zero-disparity depth: every view is the same image
-    out = pupil_average(lambda x, y: img, optics.rays(1024, channels=3), shape=img.shape,
+    out = pupil_average(lambda x, y: img, optics.rays(512, channels=3), shape=img.shape,
                         focal_px=1 / pitch, focus_distance_m=f, accommodation_d=1.0,
                         shift="nearest")
     diameter = 5.0 * abs(1.0 - 1 / f) * 1e-3 / pitch  # 2.5 px
@@ -110,7 +110,7 @@ def test_the_pupil_must_fit_the_camera_grid():
 def test_a_uniform_world_stays_uniform_through_the_nearest_views():
     views = np.full((5, 5, 16, 16, 3), 0.25, np.float32)
     field = LightField(views, 1.0, 1e-3, 2.0)
-    out = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=4.0, focus_m=1.0,
+    out = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=4.0, accommodation_d=1.0,
                       views="nearest", n_pupil=32, sce=True)
     assert out.dtype == np.float32 and out.shape == (16, 16, 3)
     np.testing.assert_allclose(out, 0.25, rtol=1e-6)
@@ -166,11 +166,11 @@ def test_vrr_simulate_lightfield_writes_what_see_through_renders(tmp_path, capsy
     path, field = lf_file
     out = tmp_path / "eye.exr"
     code, _, err = _run(capsys, "simulate", "--lightfield", str(path), "--eye", EYE_FILE,
-                        "--pupil-mm", "3", "--focus-m", "1", "--views", "nearest",
+                        "--pupil-mm", "3", "--accommodation-d", "1", "--views", "nearest",
                         "--n-pupil", "16", "--explain", "--quiet", "--out", str(out))
     assert code == 0, err
     assert "diffraction: not modelled" in err and "Airy disc" in err
-    expected = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=3.0, focus_m=1.0,
+    expected = see_through(field, Eye.from_file(EYE_FILE), pupil_mm=3.0, accommodation_d=1.0,
                            views="nearest", n_pupil=16)
     np.testing.assert_allclose(read_image(out)[0], expected, rtol=0, atol=1e-6)
 
@@ -183,8 +183,8 @@ def test_vrr_simulate_lightfield_writes_what_see_through_renders(tmp_path, capsy
 ])
 def test_vrr_simulate_lightfield_mistakes_are_one_line(tmp_path, capsys, lf_file, extra, message):
     path, _ = lf_file
-    code, _, err = _run(capsys, "simulate", "--lightfield", str(path), "--focus-m", "1",
-                        "--views", "nearest", "--quiet", "--out", str(tmp_path / "o.png"),
+    code, _, err = _run(capsys, "simulate", "--lightfield", str(path), "--accommodation-d",
+                        "1", "--views", "nearest", "--quiet", "--out", str(tmp_path / "o.png"),
                         *extra)
     assert code == 2
     assert message in err and err.count("\n") == 1
