@@ -218,3 +218,28 @@ def test_the_cubic_shift_keeps_content_in_focus_sharp():
     err_cubic = np.abs(cubic[2:-2, 2:-2] - sharp).max()
     err_nearest = np.abs(nearest[2:-2, 2:-2] - sharp).max()
     assert err_cubic < 3e-3 and err_cubic < 0.2 * err_nearest, (err_cubic, err_nearest)
+
+
+def test_the_eye_through_a_layered_light_field_matches_the_reference_on_the_layers():
+    """vrr.reference traces the layers themselves (512 rays); the light field holds 5×5 exact
+    views 1 mm apart and the eye sees through them with 64 rays (the default, warped views).
+    Stated error: RMS < 0.009 of the range (measured 0.0061); at the occlusion edges it beats
+    slicing the centre view with its depth (measured 0.0074 against 0.0087)."""
+    from vrr.methods.compare import edge_band, errors
+    from vrr.methods.slices import simulate
+    from vrr.scenes.scene import scene_from_arrays
+
+    h = w = 40
+    scene = layered_scene([bar((h, w), depth_m=0.5, columns=(16, 24),
+                               rgb=texture("coffee", shape=(h, w))),
+                           plane(_texture(h, w), depth_m=2.0)], pixel_pitch_rad=1.5e-3)
+    field = lightfield_from_layers(scene, views=5, baseline_mm=1.0, focus_distance_m=1.0)
+    eye = Eye.from_file(EYE_FILE)
+    opts = dict(pupil_mm=4.0, accommodation_d=0.5, correct=True)
+    ref = render_reference(scene, eye, n_pupil=512, interpolation="bilinear", seed=3, **opts)
+    band = edge_band(field.depth_m, width_px=4)
+    seen = errors(see_through(field, eye, n_pupil=64, **opts), ref, band=band)
+    assert seen["rms"] < 0.009
+    flat = scene_from_arrays(field.centre_view, field.depth_m, pixel_pitch_rad=1.5e-3)
+    sliced = errors(simulate(flat, eye, **opts), ref, band=band)
+    assert seen["band_rms"] < sliced["band_rms"]

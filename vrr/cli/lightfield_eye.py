@@ -39,9 +39,10 @@ def add_simulate_lightfield(p) -> None:
     g.add_argument("--n-pupil", type=count, metavar="N",
                    help="pupil points (rays per channel), one interpolated view each "
                         "(default 64; --lightfield)")
-    g.add_argument("--views", choices=("lumigraph", "levoy", "nearest"),
-                   help="how the view from a pupil point is made: lumigraph (default: "
-                        "depth-corrected), levoy (no depth) or nearest (the nearest data view)")
+    g.add_argument("--views", choices=("warped", "lumigraph", "levoy", "nearest"),
+                   help="how the view from a pupil point is made: warped (default: the nearest "
+                        "view carried there by depth), lumigraph (depth-corrected blend of "
+                        "views), levoy (no depth) or nearest (the nearest data view)")
 
 
 def simulate_lightfield(args) -> int:
@@ -78,7 +79,7 @@ def simulate_lightfield(args) -> int:
     explain = explainer() if args.explain else None
     progress = None if args.quiet else Progress("vrr simulate (light field)")
     image = see_through(field, optics, n_pupil=args.n_pupil or 64,
-                        views=args.views or "lumigraph", explain=explain, progress=progress)
+                        views=args.views or "warped", explain=explain, progress=progress)
     write_image(out, image, force=args.force, inputs=inputs)
     if args.explain:
         print(f"wrote {out}", file=sys.stderr)

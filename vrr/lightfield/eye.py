@@ -55,6 +55,8 @@ VIEWS = {
     "levoy": "quadrilinear interpolation of the views (Levoy & Hanrahan), no depth",
     "nearest": "the nearest data view, uninterpolated (a discrete aperture: ghosts where views "
                "lie more than a pixel apart)",
+    "warped": "the nearest data view carried to the pupil point by its depth (the centre "
+              "disparity forward-warped there) and read once, by cubic convolution",
 }
 
 
@@ -160,6 +162,38 @@ def _read(image, o_r: int, o_c: int) -> np.ndarray:
     return image[rows[:, None], cols[None, :]]
 
 
+def warped_view_at(field: LightField, disparity_px) -> Callable:
+    """``view_at(x_mm, y_mm, dcol, drow)`` for :func:`pupil_average`: the view from (x, y) mm
+    read at pixel + (dcol, drow), made from the nearest data view k: the point seen there from
+    (x, y), of disparity d (the centre view's ``disparity_px`` forward-warped to (x, y),
+    :func:`vrr.lightfield.depth.forward_warp_disparity`), lies in view k at
+    (column + dcol + o_x·d, row + drow − o_y·d), o = (x, y)/b − k in view steps; that view is
+    read there once by Keys's cubic convolution (no second resampling)."""
+    from vrr.lightfield.depth import forward_warp_disparity
+
+    r0, c0 = field.centre_index
+    b = field.baseline_mm
+    h, w = field.height, field.width
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    disparity = np.asarray(disparity_px, np.float32)
+    cache: dict = {}
+
+    def view_at(x, y, dcol, drow):
+        sx, sy = x / b, y / b
+        kx = min(max(round(sx), -c0), field.cols - 1 - c0)
+        ky = min(max(round(sy), -r0), field.rows - 1 - r0)
+        key = (sx, sy)
+        if key not in cache:  # one warp per pupil point (channels share it)
+            cache.clear()
+            cache[key] = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
+        u, v = cols + np.float32(dcol), rows + np.float32(drow)
+        d = sample(cache[key][..., None], u, v)[..., 0]
+        view = field.views[r0 - ky, c0 + kx]
+        return sample(view, u + np.float32(sx - kx) * d, v - np.float32(sy - ky) * d, cubic=True)
+
+    return view_at
+
+
 def _view_source(field: LightField, views: str, depth_m):
     """``view_from(x, y)`` over the light field."""
     if views == "nearest":
@@ -180,7 +214,7 @@ def _view_source(field: LightField, views: str, depth_m):
 
 
 def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_m=None,
-                n_pupil: int = 64, views: str = "lumigraph", shift: str = "cubic", seed: int = 0,
+                n_pupil: int = 64, views: str = "warped", shift: str = "cubic", seed: int = 0,
                 explain: Callable | None = None, progress: Callable | None = None,
                 **eye_options) -> np.ndarray:
     """What ``eye`` sees looking through ``field``: geometric optics, occlusion-correct.
@@ -201,8 +235,10 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
         own, else estimated from the light field (``explain`` says so).
     n_pupil : int
         Rays (pupil points) per channel, ≥ 1; one interpolated view each.
-    views : {'lumigraph', 'levoy', 'nearest'}
-        How the view from a pupil point is interpolated (:data:`VIEWS`).
+    views : {'warped', 'lumigraph', 'levoy', 'nearest'}
+        How the view from a pupil point is interpolated (:data:`VIEWS`). ``warped`` (default:
+        the nearest view carried there by depth, read once) measured 0.3–1.5 dB above the
+        lumigraph and 2–5× faster (``benchmarks/lightfield_eye.py``).
     shift : {'cubic', 'nearest'}
         How each ray's view is moved by its sub-pixel shear and aberration (:data:`SHIFTS`).
     seed : int
@@ -254,10 +290,13 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
                 f"({SHIFTS[shift]})")
         explain(diffraction_note(state.pupil_mm, field.pixel_pitch_rad,
                                  optics.eye.wavelength_nm))
-    view_from = _view_source(field, views, depth)
-    return pupil_average(view_from, rays, shape=(field.height, field.width, channels),
-                         focal_px=field.focal_px, focus_distance_m=field.focus_distance_m,
-                         accommodation_d=state.accommodation_d, shift=shift, progress=progress)
+    common = dict(shape=(field.height, field.width, channels), focal_px=field.focal_px,
+                  focus_distance_m=field.focus_distance_m,
+                  accommodation_d=state.accommodation_d, progress=progress)
+    if views == "warped":
+        at = warped_view_at(field, field.disparity_px(depth))
+        return np.maximum(pupil_average(None, rays, view_at=at, **common), 0.0)
+    return pupil_average(_view_source(field, views, depth), rays, shift=shift, **common)
 
 
 def _metres(vergence_d: float) -> str:
@@ -265,7 +304,7 @@ def _metres(vergence_d: float) -> str:
 
 
 def _depth(field: LightField, depth_m, views: str):
-    if views != "lumigraph":
+    if views not in ("lumigraph", "warped"):
         return None, ""
     if depth_m is not None:
         return check_depth_map(depth_m, (field.height, field.width), "`depth_m`"), "given"
@@ -295,5 +334,5 @@ def eye_optics(eye, options: dict) -> EyeOptics:
     return EyeOptics(eye, **options)
 
 
-__all__ = ["see_through", "pupil_average", "diffraction_note", "eye_optics", "EYE_OPTIONS",
-           "VIEWS", "SHIFTS"]
+__all__ = ["see_through", "pupil_average", "warped_view_at", "diffraction_note", "eye_optics",
+           "EYE_OPTIONS", "VIEWS", "SHIFTS"]
