@@ -168,28 +168,62 @@ def warped_view_at(field: LightField, disparity_px) -> Callable:
     (x, y), of disparity d (the centre view's ``disparity_px`` forward-warped to (x, y),
     :func:`vrr.lightfield.depth.forward_warp_disparity`), lies in view k at
     (column + dcol + o_x·d, row + drow − o_y·d), o = (x, y)/b − k in view steps; that view is
-    read there once by Keys's cubic convolution (no second resampling)."""
+    read there once by Keys's cubic convolution (no second resampling). Where view k's own
+    surface there is nearer (by :data:`vrr.lightfield.views.OCCLUSION_TOLERANCE_PX`: it sees an
+    occluder, not the point) the second-nearest view, on the point's side, is read instead
+    when it sees the point."""
     from vrr.lightfield.depth import forward_warp_disparity
+    from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX
 
     r0, c0 = field.centre_index
     b = field.baseline_mm
     h, w = field.height, field.width
     cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     disparity = np.asarray(disparity_px, np.float32)
-    cache: dict = {}
+    warps: dict = {}  # disparity seen from each data view (fixed) and from the last pupil point
+
+    def warp(sx, sy):
+        key = (float(sx), float(sy))
+        if key not in warps:
+            warps[key] = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
+        return warps[key]
+
+    def grid(sx, sy):
+        # the data views nearest (sx, sy), nearest first, inside the grid
+        kx0, ky0 = math.floor(sx), math.floor(sy)
+        near = [(kx, ky) for kx in (kx0, kx0 + 1) for ky in (ky0, ky0 + 1)
+                if -c0 <= kx <= field.cols - 1 - c0 and -r0 <= ky <= field.rows - 1 - r0]
+        near.sort(key=lambda k: (k[0] - sx) ** 2 + (k[1] - sy) ** 2)
+        if not near:  # outside the grid (the pupil check prevents it): the clamped view
+            near = [(min(max(round(sx), -c0), field.cols - 1 - c0),
+                     min(max(round(sy), -r0), field.rows - 1 - r0))]
+        return near[:2]
+
+    last: list = []
 
     def view_at(x, y, dcol, drow):
         sx, sy = x / b, y / b
-        kx = min(max(round(sx), -c0), field.cols - 1 - c0)
-        ky = min(max(round(sy), -r0), field.rows - 1 - r0)
-        key = (sx, sy)
-        if key not in cache:  # one warp per pupil point (channels share it)
-            cache.clear()
-            cache[key] = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
+        if last and last[0] != (sx, sy):  # forget the previous pupil point's warp
+            warps.pop((float(last[0][0]), float(last[0][1])), None)
+        last[:] = [(sx, sy)]
         u, v = cols + np.float32(dcol), rows + np.float32(drow)
-        d = sample(cache[key][..., None], u, v)[..., 0]
-        view = field.views[r0 - ky, c0 + kx]
-        return sample(view, u + np.float32(sx - kx) * d, v - np.float32(sy - ky) * d, cubic=True)
+        d = sample(warp(sx, sy)[..., None], u, v)[..., 0]
+        out = None
+        for kx, ky in grid(sx, sy):
+            ox, oy = np.float32(sx - kx), np.float32(sy - ky)
+            uk, vk = u + ox * d, v - oy * d
+            img = sample(field.views[r0 - ky, c0 + kx], uk, vk, cubic=True)
+            if out is None:
+                out = img
+                own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
+                hidden = own > d + OCCLUSION_TOLERANCE_PX
+                if not hidden.any():
+                    break
+                continue
+            own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
+            sees = hidden & ~(own > d + OCCLUSION_TOLERANCE_PX)
+            out[sees] = img[sees]
+        return out
 
     return view_at
 
