@@ -9,9 +9,10 @@ lenses, 20.
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-from vrr.cli.common import Progress, count, explainer, number, simulation_optics
+from vrr.cli.common import Progress, count, explainer, flags, number, simulation_optics
 from vrr.errors import VrrInputError
 
 #: The ``vrr simulate`` options that mean nothing for a light field (it has its own geometry and
@@ -89,6 +90,7 @@ def simulate_lightfield(args) -> int:
 def _cmd_lens(args) -> int:
     from vrr.files import check_output
 
+    flags.update(args.lens_parser._option_string_actions)  # messages name --focus-m, not focus_m
     inputs = [p for p in (args.lightfield, args.lens, args.depth) if p]
     from vrr.optics.lens import LENSES
 
@@ -162,7 +164,8 @@ def add_lens(sub) -> None:
     p.add_argument("--out", required=True, metavar="OUT",
                    help="output image: .exr (linear) or .png/.jpg/.tif (display-encoded)")
     p.add_argument("--force", action="store_true", help="replace an existing output")
-    p.set_defaults(func=_cmd_lens)
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    p.set_defaults(func=_cmd_lens, lens_parser=p)
 
 
 __all__ = ["add_simulate_lightfield", "simulate_lightfield", "add_lens"]
