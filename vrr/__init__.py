@@ -47,6 +47,9 @@ _API = {
     "KernelBank": "vrr.optics.psf",
     "ThinLens": "vrr.optics.camera",
     "EyeOptics": "vrr.optics.eye_optics",
+    "Lens": "vrr.optics.lens",
+    "read_lens": "vrr.optics.lens",
+    "trace_lens": "vrr.optics.raytrace",
     # scenes and images
     "Scene": "vrr.scenes.scene",
     "load_scene": "vrr.scenes.scene",
@@ -69,6 +72,9 @@ _API = {
     "lumigraph_view": "vrr.lightfield.views",
     "bilinear_view": "vrr.lightfield.views",
     "estimate_depth": "vrr.lightfield.depth",
+    "see_through": "vrr.lightfield.eye",
+    "heidrich_image": "vrr.lightfield.heidrich",
+    "exact_lens_image": "vrr.lightfield.heidrich",
     # rendering
     "simulate": "vrr.methods.slices",
     "render": "vrr.methods",
