@@ -31,7 +31,7 @@ LAYERS = [
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],
     ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.lightfield_eye", "vrr.cli.render",
-     "vrr.cli.lightfield", "vrr.cli.main", "vrr.cli", "vrr.cli.__main__"],
+     "vrr.cli.lightfield", "vrr.cli.main", "vrr.cli", "vrr.cli.__main__", "vrr.__main__"],
 ]
 RANK = {name: (i, j) for i, layer in enumerate(LAYERS) for j, name in enumerate(layer)}
 PACKAGES = {"vrr.wavefront", "vrr.optics", "vrr.scenes", "vrr.engine", "vrr.methods", "vrr.cli",

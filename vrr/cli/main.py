@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate(sub)
     add_compare(sub)
     from vrr.cli.lightfield import add_lightfield
-    add_lightfield(sub)
+    from vrr.cli.lightfield_eye import add_lens
+    add_lens(add_lightfield(sub))
     from vrr.cli.fit import add_fit_command
     add_fit_command(sub, number=number, count=count)
     return parser
