@@ -16,7 +16,7 @@ PACKAGE = ROOT / "vrr"
 LAYERS = [
     ["vrr.errors", "vrr.checks", "vrr.files", "vrr.color"],
     ["vrr.wavefront.zernike", "vrr.wavefront.coefficients", "vrr.wavefront.measurements",
-     "vrr.wavefront.fit"],
+     "vrr.wavefront.fit", "vrr.wavefront.population"],
     ["vrr.optics.chromatic", "vrr.optics.stiles_crawford", "vrr.optics.psf", "vrr.optics.focus",
      "vrr.optics.eye", "vrr.optics.pupil", "vrr.optics.camera", "vrr.optics.eye_optics"],
     ["vrr.scenes.io", "vrr.scenes.scene", "vrr.scenes.layers"],

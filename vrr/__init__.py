@@ -41,6 +41,8 @@ _API = {
     "write_eye": "vrr.wavefront.coefficients",
     "read_measurement": "vrr.wavefront.measurements",
     "fit": "vrr.wavefront.fit",
+    "PopulationModel": "vrr.wavefront.population",
+    "write_virtual_eyes": "vrr.wavefront.population",
     # optics
     "psf": "vrr.optics.psf",
     "PsfBank": "vrr.optics.psf",
