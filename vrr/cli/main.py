@@ -137,6 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_compare(sub)
     from vrr.cli.fit import add_fit_command
     add_fit_command(sub, number=number, count=count)
+    from vrr.cli.cohort import add_cohort
+    add_cohort(sub)
     return parser
 
 

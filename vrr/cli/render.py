@@ -54,6 +54,11 @@ def _check_render_options(args):
                                 "(or --quality)")
 
 
+def check_render_options(args):
+    """Refuse the rendering options the method or optics would not use (vrr cohort's too)."""
+    _check_render_options(args)
+
+
 def _cmd_simulate(args):
     from vrr.files import check_output
 
