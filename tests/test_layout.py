@@ -25,13 +25,15 @@ LAYERS = [
     ["vrr.methods.common", "vrr.methods.quality", "vrr.methods.slices", "vrr.methods.potmesil",
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],
-    ["vrr.population.summaries", "vrr.population.cohort", "vrr.population"],
-    ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.render", "vrr.cli.cohort", "vrr.cli.main", "vrr.cli",
+    ["vrr.population.summaries", "vrr.population.cohort", "vrr.population",
+     "vrr.report.optotypes", "vrr.report.clinic", "vrr.report.page", "vrr.report"],
+    ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.render", "vrr.cli.cohort", "vrr.cli.report",
+     "vrr.cli.main", "vrr.cli",
      "vrr.cli.__main__"],
 ]
 RANK = {name: (i, j) for i, layer in enumerate(LAYERS) for j, name in enumerate(layer)}
 PACKAGES = {"vrr.wavefront", "vrr.optics", "vrr.scenes", "vrr.engine", "vrr.methods", "vrr.cli",
-            "vrr.population"}
+            "vrr.population", "vrr.report"}
 
 
 def _modules():

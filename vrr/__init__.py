@@ -62,6 +62,11 @@ _API = {
     "render": "vrr.methods",
     "METHODS": "vrr.methods",
     "compare": "vrr.methods.compare",
+    # populations and reports
+    "run_cohort": "vrr.population.cohort",
+    "eye_tasks": "vrr.population.cohort",
+    "clinical_figures": "vrr.report.clinic",
+    "write_report": "vrr.report.page",
     # errors
     "VrrInputError": "vrr.errors",
 }

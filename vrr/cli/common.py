@@ -84,11 +84,12 @@ _NO_EYE = (f"no eye accommodates more than {MAX_ACCOMMODATION_D:g} D, Hofstetter
            "amplitude at birth")
 
 
-def add_eye_options(p, *, positional=False):
+def add_eye_options(p, *, positional=False, eye_flag=True):
+    """The eye file and how to read it; ``eye_flag`` False: the command adds ``--eye`` itself."""
     if positional:
         p.add_argument("eye", metavar="FILE",
                        help="coefficient file (formats: wavefronts/README.md)")
-    else:
+    elif eye_flag:
         p.add_argument("--eye", metavar="FILE",
                        help="coefficient file; without it, an aberration-free eye (data at 555 nm)")
     p.add_argument("--eye-pupil-mm", type=number("positive"), metavar="P0",

@@ -139,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_fit_command(sub, number=number, count=count)
     from vrr.cli.cohort import add_cohort
     add_cohort(sub)
+    from vrr.cli.report import add_report
+    add_report(sub)
     return parser
 
 

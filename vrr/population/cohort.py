@@ -223,7 +223,7 @@ def _client(scheduler, workers, threads):
                                 f"({_one_line(exc)}); start one with `dask scheduler` "
                                 "(docs/cohort.md)") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
