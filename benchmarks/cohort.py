@@ -21,6 +21,21 @@ import vrr
 from vrr.population.cohort import eye_tasks, run_cohort
 
 
+def cluster_start_s(workers):
+    """Seconds to start (and close) a LocalCluster of ``workers`` processes, no task run."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        client.wait_for_workers(workers)
+        started = time.perf_counter() - t0
+    return started
+
+
 def one_run(scene, n_eyes, workers, settings):
     with tempfile.TemporaryDirectory() as tmp:
         tasks = eye_tasks(f"virtual:{n_eyes}:1", out=tmp)
@@ -43,6 +58,7 @@ def one_run(scene, n_eyes, workers, settings):
         summaries_s = time.perf_counter() - t0
     assert result.failed == 0
     return {"workers": workers, "wall_s": end - start, "render_s": render_s,
+            "start_s": cluster_start_s(workers),
             "first_eye_s": marks["first"] - start, "summaries_s": summaries_s,
             "eyes_per_min": 60 * n_eyes / (end - start)}
 
@@ -60,12 +76,13 @@ def main():
     print(f"{a.eyes} Indiana virtual eyes, motorcycle {w}×{h}, 4 mm pupil, fixating 3 m, "
           f"--quality {a.quality}")
     rows = [one_run(scene, a.eyes, n, settings) for n in (1, 2)]
-    print("| workers | wall s | eyes/min | first eye back s | sum of per-eye render s | "
-          "summaries s |")
-    print("|---|---|---|---|---|---|")
+    print("| workers | wall s | eyes/min | cluster start s | first eye back s | "
+          "per-eye render s (mean) | summaries s |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['workers']} | {r['wall_s']:.1f} | {r['eyes_per_min']:.1f} | "
-              f"{r['first_eye_s']:.1f} | {r['render_s']:.1f} | {r['summaries_s']:.2f} |")
+              f"{r['start_s']:.1f} | {r['first_eye_s']:.1f} | {r['render_s'] / a.eyes:.2f} | "
+              f"{r['summaries_s']:.2f} |")
     ratio = rows[1]["eyes_per_min"] / rows[0]["eyes_per_min"]
     print(f"2 workers / 1 worker throughput: {ratio:.2f}×")
 

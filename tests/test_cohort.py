@@ -81,14 +81,11 @@ def test_four_virtual_eyes_on_two_workers_equal_simulate_bit_for_bit(tmp_path, c
     assert (resumed.rendered, resumed.skipped) == (1, 3)
     got, _, _ = read_image(tmp_path / "images" / "virtual_0002_OD.exr")
     np.testing.assert_array_equal(got, stack[2])
-    # Other settings in the same folder are refused; --force redoes every eye.
+    # Other settings in the same folder are refused before any work.
     other = dict(SETTINGS, eye_options=dict(EYE_OPTIONS, pupil_mm=3.0))
     with pytest.raises(vrr.VrrInputError, match="other settings.*eye_options"):
         run_cohort(scene, eye_tasks("virtual:4:3", out=tmp_path), out=tmp_path,
                    settings=other, scheduler=cluster.scheduler_address)
-    forced = run_cohort(scene, eye_tasks("virtual:4:3", out=tmp_path), out=tmp_path,
-                        settings=other, scheduler=cluster.scheduler_address, force=True)
-    assert forced.rendered == 4
 
 
 def test_failed_eyes_are_recorded_and_the_rest_go_on(tmp_path, cluster):
@@ -114,6 +111,14 @@ def test_failed_eyes_are_recorded_and_the_rest_go_on(tmp_path, cluster):
     assert not (out / "images" / "b_small_pupil.exr").exists()
     doc = json.loads((out / "cohort.json").read_text())
     assert (doc["ok"], doc["failed"]) == (1, 2)
+    # A rerun tries the failed eyes again (they have no image) and skips the good one; with
+    # force it redoes that one too.
+    again = run_cohort(tiny_scene(), eye_tasks(eyes, out=out), out=out, settings=SETTINGS,
+                       scheduler=cluster.scheduler_address)
+    assert (again.rendered, again.skipped, again.failed) == (0, 1, 2)
+    forced = run_cohort(tiny_scene(), eye_tasks(eyes, out=out), out=out, settings=SETTINGS,
+                        scheduler=cluster.scheduler_address, force=True)
+    assert (forced.rendered, forced.skipped, forced.failed) == (1, 0, 2)
 
 
 def test_the_command_runs_its_own_local_cluster_and_exits_2_on_failures(tmp_path):
@@ -126,14 +131,14 @@ def test_the_command_runs_its_own_local_cluster_and_exits_2_on_failures(tmp_path
     (eyes / "bad.csv").write_text("# pupil_mm: 6\n1,2,oops\n")
     argv = [sys.executable, "-m", "vrr.cli", "cohort", "--eyes", str(eyes), "--scene",
             str(tmp_path / "scene.exr"), "--pupil-mm", "4", "--focus-m", "1",
-            "--monochromatic-nm", "550", "--step-d", "0.25", "--workers", "2", "--explain",
+            "--monochromatic-nm", "550", "--step-d", "0.25", "--workers", "1", "--explain",
             "--out", str(tmp_path / "out")]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     res = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 2, res.stderr
     last = res.stderr.strip().splitlines()[-1]
     assert last.startswith("vrr: error: 1 of 2 eyes failed"), res.stderr
-    assert "LocalCluster of 2 worker process(es)" in res.stderr
+    assert "LocalCluster of 1 worker process(es)" in res.stderr
     assert "vrr cohort: " in res.stderr and "bad failed: " in res.stderr  # a line per eye
     assert "Traceback" not in res.stderr
     (eyes / "bad.csv").unlink()

@@ -41,7 +41,10 @@ window.addEventListener("load", () => {
 
 @pytest.fixture(scope="module")
 def figures():
-    return clinical_figures(vrr.Eye.from_file(EYE), pupil_mm=4.0, age_years=30.0)
+    # 1′ pixels (the report's default is 0.5′): a quarter of the pixels to simulate; the
+    # smallest letters are then 2.5 px high, drawn by their area.
+    return clinical_figures(vrr.Eye.from_file(EYE), pupil_mm=4.0, age_years=30.0,
+                            chart_pixel_arcmin=1.0)
 
 
 @pytest.fixture(scope="module")

@@ -157,8 +157,8 @@ def add_cohort(sub):
                    help="a running Dask scheduler, tcp://HOST:PORT (default: a LocalCluster "
                         "on this machine)")
     g.add_argument("--workers", type=count, metavar="N",
-                   help="LocalCluster worker processes (default: one per core, fewer when "
-                        "half the memory would not hold their renders)")
+                   help="LocalCluster worker processes (default: one per two cores, fewer "
+                        "when half the memory would not hold their renders)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: images/NAME.exr, cohort.json, mean/p10/p90, "
                         "contact_sheet.png")

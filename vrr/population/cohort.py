@@ -158,12 +158,14 @@ def memory_per_render_bytes(scene) -> int:
 
 def plan_workers(scene, *, workers=None, cores=None, memory_bytes=None) -> tuple[int, int]:
     """(worker processes, render threads each) for a LocalCluster on this machine: by default
-    one process per core, fewer when half the memory would not hold their renders."""
+    one process per two cores (each render's strips use both: benchmarks/cohort.py measured that
+    ahead of a process per core on 2 cores), fewer when half the memory would not hold their
+    renders."""
     cores = cores or os.cpu_count() or 1
     if workers is None:
         per = memory_per_render_bytes(scene)
         room = (memory_bytes or 8 * 2**30) // 2
-        workers = max(1, min(cores, room // max(1, per)))
+        workers = max(1, min(cores // 2, room // max(1, per)))
     return int(workers), max(1, cores // int(workers))
 
 
@@ -172,6 +174,7 @@ class Manifest:
 
     def __init__(self, folder: Path, settings: dict, *, force: bool):
         self.path = folder / MANIFEST
+        settings = json.loads(json.dumps(settings))  # as it reads back (tuples become lists)
         self.settings = settings
         self.records: dict[str, dict] = {}
         self.summaries: dict = {}
@@ -338,7 +341,8 @@ def run_cohort(scene, tasks, *, out, settings, scheduler=None, workers=None, for
                 done += 1
                 if progress:
                     progress(done, total, rec)
-        finally:
+        finally:  # interrupted or not, the manifest holds every eye written so far
+            manifest.write(now=True)
             client.close()
             if cluster is not None:
                 cluster.close()

@@ -10,6 +10,7 @@ import datetime
 import html
 import io
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -116,13 +117,18 @@ def chart_figure(fig_data: ClinicalFigures, view, plt) -> str:
     return _png(fig, plt)
 
 
+def _d(value) -> str:
+    """A power to 0.01 D with its sign, never "−0.00"."""
+    return f"{round(value, 2) + 0.0:+.2f}"
+
+
 def _refraction_rows(s) -> str:
     r, p = s["refraction"], s["paraxial_refraction"]
     rows = []
     for key, unit in (("M", "D"), ("J0", "D"), ("J45", "D"), ("sphere", "D"),
                       ("cylinder", "D")):
-        rows.append(f"<tr><th>{key}</th><td>{r[key]:+.2f} {unit}</td>"
-                    f"<td>{clinic_step(r[key]):+.2f} {unit}</td><td>{p[key]:+.2f} {unit}</td>"
+        rows.append(f"<tr><th>{key}</th><td>{_d(r[key])} {unit}</td>"
+                    f"<td>{_d(clinic_step(r[key]))} {unit}</td><td>{_d(p[key])} {unit}</td>"
                     f"<td>{html.escape(MEANINGS[key])}</td></tr>")
     rows.append(f"<tr><th>axis</th><td>{r['axis']:.0f}°</td><td>{round(r['axis']):.0f}°</td>"
                 f"<td>{p['axis']:.0f}°</td><td>{html.escape(MEANINGS['axis'])}</td></tr>")
@@ -175,8 +181,10 @@ def report_html(fig_data: ClinicalFigures) -> str:
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>vrr report: {html.escape(eye.name)}</title>
 <style>{_CSS}</style></head><body>
-<h1>Eye report: {html.escape(eye.name or 'unnamed eye')} ({html.escape(eye.side_label)})</h1>
-<p>Pupil {fig_data.pupil_mm:g} mm; data at {fig_data.wavelength_nm:g} nm, measured over
+<h1>Eye report: {html.escape(Path(eye.name).name or 'unnamed eye')}
+({html.escape(eye.side_label)})</h1>
+<p>{html.escape(eye.name)}. Pupil {fig_data.pupil_mm:g} mm; data at
+{fig_data.wavelength_nm:g} nm, measured over
 {'any pupil' if measured is None else f'{measured:g} mm'}; age {html.escape(age)}. Written by vrr
 on {datetime.date.today().isoformat()}.</p>
 <h2>Refraction</h2>
