@@ -297,8 +297,9 @@ def run_cohort(scene, tasks, *, out, settings, scheduler=None, workers=None, for
                  f"a LocalCluster of {n_workers} worker process(es), {threads} render "
                  "thread(s) each")
         explain(f"workers: {where}; one eye at a time per worker")
-        explain(f"memory per worker: about {per / 2**30:.2f} GiB (the scene, and a render's "
-                "peak of ~10× the RGB frame) plus the PSF kernels of the eye's blur")
+        amount = f"{per / 2**30:.2f} GiB" if per >= 2**30 else f"{per / 2**20:.1f} MiB"
+        explain(f"memory per worker: about {amount} (the scene, and a render's peak of ~10× "
+                "the RGB frame) plus the PSF kernels of the eye's blur")
         explain(f"outputs: {out}/images/NAME.exr, {out}/{MANIFEST}; summaries mean, p10, p90, "
                 "contact sheet")
     settings = dict(settings, threads=threads)

@@ -184,7 +184,7 @@ def clinical_figures(eye: Eye, *, pupil_mm, age_years=None, chart_pixel_arcmin=0
     freqs = np.linspace(0, 60, 241)
     corrected = eye.corrected()
     mtf = {
-        "uncorrected (far point as measured)": radial_mtf(_mtf_psf(eye, pupil_mm, wl, 0.0),
+        "uncorrected, distant object, relaxed": radial_mtf(_mtf_psf(eye, pupil_mm, wl, 0.0),
                                                           0.25, freqs),
         "best sphero-cylindrical correction": radial_mtf(
             _mtf_psf(corrected, pupil_mm, wl, 0.0), 0.25, freqs),

@@ -203,9 +203,9 @@ tilt removed; red is ahead of the reference sphere, blue behind it. The higher-o
 glasses leave.</p>
 <h2>Point spread and contrast</h2>
 {_img(strip_figure(fig_data, plt), "through-focus point spread functions")}
-<p class="note">How a point of light is imaged at {fig_data.wavelength_nm:g} nm, from 2 D short of
-the best focus ({s['best_focus_d']:+.2f} D) to 2 D beyond it; each panel scaled to its own
-peak.</p>
+<p class="note">How a point of light is imaged at {fig_data.wavelength_nm:g} nm with −2 … +2 D
+of defocus added to the best focus ({s['best_focus_d']:+.2f} D; positive: focused in front of the
+retina, as a myope sees far); each panel scaled to its own peak.</p>
 {_img(mtf_figure(fig_data, plt), "radial MTF against the diffraction limit")}
 <p class="note">The fraction of contrast the eye's optics pass at each detail size (radial
 average over orientations, {fig_data.wavelength_nm:g} nm); the dashed line is a perfect eye with
