@@ -109,8 +109,14 @@ def chart_figure(fig_data: ClinicalFigures, view, plt) -> str:
     half_w = w * chart.pixel_arcmin / 2
     ax.imshow(img, cmap="gray", vmin=0, vmax=1, interpolation="nearest",
               extent=(-half_w, half_w, h * chart.pixel_arcmin, 0))
-    centres = [(line.rows[0] + line.rows[1]) / 2 * chart.pixel_arcmin for line in chart.lines]
-    ax.set_yticks(centres, [f"{line.logmar:+.1f}" for line in chart.lines])
+    ticks, labels, last = [], [], -math.inf
+    for line in chart.lines:  # a label per line, where the lines are far enough apart to read
+        centre = (line.rows[0] + line.rows[1]) / 2  # px, one figure pixel each (100 dpi)
+        if centre - last >= 24:
+            ticks.append(centre * chart.pixel_arcmin)
+            labels.append(f"{line.logmar:+.1f}")
+            last = centre
+    ax.set_yticks(ticks, labels)
     ax.set_ylabel("logMAR")
     ax.set_xlabel("arcmin")
     ax.set_title(view.label, fontsize=11)
