@@ -16,7 +16,7 @@ PACKAGE = ROOT / "vrr"
 LAYERS = [
     ["vrr.errors", "vrr.checks", "vrr.files", "vrr.color"],
     ["vrr.wavefront.zernike", "vrr.wavefront.coefficients", "vrr.wavefront.measurements",
-     "vrr.wavefront.fit"],
+     "vrr.wavefront.fit", "vrr.wavefront.population"],
     ["vrr.optics.chromatic", "vrr.optics.stiles_crawford", "vrr.optics.psf", "vrr.optics.focus",
      "vrr.optics.eye", "vrr.optics.pupil", "vrr.optics.camera", "vrr.optics.eye_optics",
      "vrr.optics.lens", "vrr.optics.raytrace"],
@@ -30,12 +30,15 @@ LAYERS = [
     ["vrr.methods.common", "vrr.methods.quality", "vrr.methods.slices", "vrr.methods.potmesil",
      "vrr.methods.rokita", "vrr.methods.shinya", "vrr.methods.reference", "vrr.methods",
      "vrr.methods.compare"],
+    ["vrr.population.summaries", "vrr.population.cohort", "vrr.population",
+     "vrr.report.optotypes", "vrr.report.clinic", "vrr.report.page", "vrr.report"],
     ["vrr.cli.common", "vrr.cli.fit", "vrr.cli.lightfield_eye", "vrr.cli.render",
-     "vrr.cli.lightfield", "vrr.cli.main", "vrr.cli", "vrr.cli.__main__", "vrr.__main__"],
+     "vrr.cli.lightfield", "vrr.cli.cohort", "vrr.cli.report", "vrr.cli.main", "vrr.cli",
+     "vrr.cli.__main__", "vrr.__main__"],
 ]
 RANK = {name: (i, j) for i, layer in enumerate(LAYERS) for j, name in enumerate(layer)}
 PACKAGES = {"vrr.wavefront", "vrr.optics", "vrr.scenes", "vrr.engine", "vrr.methods", "vrr.cli",
-            "vrr.lightfield"}
+            "vrr.lightfield", "vrr.population", "vrr.report"}
 
 
 def _modules():

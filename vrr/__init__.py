@@ -41,6 +41,8 @@ _API = {
     "write_eye": "vrr.wavefront.coefficients",
     "read_measurement": "vrr.wavefront.measurements",
     "fit": "vrr.wavefront.fit",
+    "PopulationModel": "vrr.wavefront.population",
+    "write_virtual_eyes": "vrr.wavefront.population",
     # optics
     "psf": "vrr.optics.psf",
     "PsfBank": "vrr.optics.psf",
@@ -80,6 +82,11 @@ _API = {
     "render": "vrr.methods",
     "METHODS": "vrr.methods",
     "compare": "vrr.methods.compare",
+    # populations and reports
+    "run_cohort": "vrr.population.cohort",
+    "eye_tasks": "vrr.population.cohort",
+    "clinical_figures": "vrr.report.clinic",
+    "write_report": "vrr.report.page",
     # errors
     "VrrInputError": "vrr.errors",
 }

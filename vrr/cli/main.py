@@ -144,6 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_lens(add_lightfield(sub))
     from vrr.cli.fit import add_fit_command
     add_fit_command(sub, number=number, count=count)
+    from vrr.cli.cohort import add_cohort
+    add_cohort(sub)
+    from vrr.cli.report import add_report
+    add_report(sub)
     return parser
 
 
