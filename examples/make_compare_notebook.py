@@ -153,6 +153,105 @@ results["motorcycle"] = r = vrr.compare(moto, eye, methods=METHODS, n_pupil=N_PU
 print(r.table())
 figure(r, FIGURES / "motorcycle.png", title="Motorcycle, keratoconus-like eye, 4 mm",
        force=True)"""),
+    ("md", """## Light fields: the survey's second family
+
+A light field holds the rays that one RGB-D image lacks: what lies behind an occluder's blurred
+edge. The scene below (a red bar at 0.6 m in front of a textured plane at 2.5 m) becomes a
+light field of 7 × 7 exact views, 6 mm apart, with zero disparity at 1.2 m
+(`vrr.lightfield_from_layers`): the bar moves 1.8 px between neighbouring views, the plane 1 px,
+so plain interpolation between views shows ghosts. The same light field is then refocused after capture (Isaksen et
+al.'s reparameterised light field), looked at from new positions (Levoy–Hanrahan, the
+lumigraph), and looked through by a measured eye."""),
+    ("code", """import numpy as np
+from vrr.lightfield.synthetic import layered_lens_image, layered_view
+from vrr.methods.compare import edge_band, errors, pyplot
+from vrr.methods.reference import render_reference
+
+plt = pyplot()
+duo = vrr.layered_scene([
+    L.bar((N, N), depth_m=0.6, columns=(N // 2 - N // 10, N // 2 + N // 10),
+          colour=(0.9, 0.2, 0.1)),
+    L.plane(L.texture("astronaut", shape=(N, N)), depth_m=2.5),
+], fov_deg=10.0, name="bar and plane")
+lf = vrr.lightfield_from_layers(duo, views=7, baseline_mm=6.0, focus_distance_m=1.2)
+print(lf.describe())
+
+
+def show(images, titles, path, suptitle):
+    fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 2.9))
+    for ax, img, title in zip(np.atleast_1d(axes), images, titles):
+        ax.imshow(np.clip(img, 0, 1) ** (1 / 2.2))
+        ax.set_title(title, fontsize=8)
+        ax.axis("off")
+    fig.suptitle(suptitle, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)"""),
+    ("md", """### Refocus sweep and aperture sweep
+
+Focus and depth of field chosen after capture: a 24 mm disc aperture focused at the bar, between,
+and at the plane; then the plane in focus through 0 (the centre view), 12 and 24 mm. Plain
+shift-and-add of the views inside the aperture is shown beside it. Each is
+scored against the exact thin-lens image of the layers (dense exact views over the aperture)."""),
+    ("code", """sweep = {}
+for focus in (0.6, 1.2, 2.5):
+    img = vrr.refocus(lf, focus_m=focus, aperture_mm=24.0)
+    plain = vrr.shift_and_add(lf, focus_m=focus, aperture_mm=24.0, aperture="disc")
+    exact = layered_lens_image(duo, focus_m=focus, aperture_mm=24.0, samples=21)
+    sweep[f"focus {focus} m"] = (img, errors(img, exact)["psnr_db"],
+                                 errors(plain, exact)["psnr_db"])
+show([v[0] for v in sweep.values()], [f"{k}: {v[1]:.1f} dB" for k, v in sweep.items()],
+     FIGURES / "lightfield_refocus.png", "Refocus sweep, 24 mm aperture (PSNR vs exact lens)")
+show([plain, img, exact], ["shift-and-add", "Isaksen, aperture filled", "exact thin lens"],
+     FIGURES / "lightfield_ghosts.png", "Focused at 2.5 m: the bar's ghosts and their fill")
+apertures = {a: vrr.refocus(lf, focus_m=2.5, aperture_mm=a) if a else lf.centre_view
+             for a in (0.0, 12.0, 24.0)}
+show(list(apertures.values()), [f"aperture {a:g} mm" for a in apertures],
+     FIGURES / "lightfield_aperture.png", "Aperture sweep, focused at 2.5 m")
+for k, (_, db, plain_db) in sweep.items():
+    print(f"{k}: {db:.1f} dB against the exact thin lens (plain shift-and-add {plain_db:.1f} dB)")"""),
+    ("md", """### New views, with and without depth
+
+A camera 3 mm left of and 2 mm above the centre view, between the data cameras: bilinear
+interpolation of the four nearest views, Levoy–Hanrahan's quadrilinear interpolation, and the
+lumigraph with the given depth and with depth it estimates from the light field itself."""),
+    ("code", """x, y = -3.0, 2.0
+truth = layered_view(duo, x_mm=x, y_mm=y, focus_distance_m=1.2)
+estimated = vrr.estimate_depth(lf)
+views = {
+    "bilinear": vrr.bilinear_view(lf, x_mm=x, y_mm=y),
+    "Levoy–Hanrahan": vrr.levoy_view(lf, x_mm=x, y_mm=y),
+    "lumigraph, given depth": vrr.lumigraph_view(lf, x_mm=x, y_mm=y),
+    "lumigraph, estimated": vrr.lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=estimated),
+}
+scores = {k: errors(v, truth)["psnr_db"] for k, v in views.items()}
+show([truth, *views.values()], ["exact", *[f"{k}: {s:.1f} dB" for k, s in scores.items()]],
+     FIGURES / "lightfield_views.png", f"A new view at ({x:g}, {y:g}) mm")
+for k, s in scores.items():
+    print(f"{k}: {s:.1f} dB")"""),
+    ("md", """### A measured eye looking through the light field
+
+The −3 D myope of the README, corrected, 5 mm pupil, fixating the plane at 2.5 m, looks past
+the blurred bar (a light field of 5 × 5 views 1.5 mm apart covers the pupil): through the light
+field (`vrr.see_through`, every pupil point its own view, occlusion-correct by construction)
+beside slicing the centre view with its depth (`vrr.simulate`), both against `vrr.reference` on
+the layers. Through the bar's blurred edges the pupil sees background that the centre view
+lacks: slicing must guess it, the light field has it."""),
+    ("code", """myope = vrr.Eye.from_file(ROOT / "wavefronts" / "case_myope_-3D.csv")
+kw = dict(pupil_mm=5.0, focus_m=2.5, correct=True, monochromatic_nm=555.0)
+lf_eye = vrr.lightfield_from_layers(duo, views=5, baseline_mm=1.5, focus_distance_m=2.5)
+truth = render_reference(duo, myope, n_pupil=N_PUPIL, **kw)
+through = vrr.see_through(lf_eye, myope, n_pupil=N_PUPIL, **kw)
+flat = duo.flatten()
+sliced = vrr.simulate(flat, myope, **kw)
+band = edge_band(flat.depth_m, width_px=4)
+eye_scores = {name: errors(img, truth, band=band)
+              for name, img in (("through the light field", through), ("slicing", sliced))}
+show([truth, through, sliced],
+     ["reference", *[f"{k}: {v['psnr_db']:.1f} dB" for k, v in eye_scores.items()]],
+     FIGURES / "lightfield_eye.png", "−3 D myope corrected, 5 mm, focused at 2.5 m")
+for name, e in eye_scores.items():
+    print(f"{name}: {e['psnr_db']:.1f} dB overall, edge-band RMSE {e['band_rms']:.4f}")"""),
     ("md", """## Summary
 
 Error against the reference (RMS over the image and in a band around depth edges) and time."""),
@@ -162,7 +261,10 @@ Error against the reference (RMS over the image and in a band around depth edges
 print("figures written to", FIGURES)
 opaque = results["figure4"].images["slices"][:, line].max()
 leaky = results["figure4"].images["potmesil"][:, line].max()
-assert leaky > opaque + 0.05, (leaky, opaque)  # Potmesil's translucent line, as in Figure 4"""),
+assert leaky > opaque + 0.05, (leaky, opaque)  # Potmesil's translucent line, as in Figure 4
+# the light field holds what the bar hides: closer to the reference at its edges than slicing
+edges = {k: e["band_rms"] for k, e in eye_scores.items()}
+assert edges["through the light field"] < edges["slicing"], edges"""),
 ]
 
 
