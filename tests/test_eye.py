@@ -7,7 +7,12 @@ import pytest
 
 from vrr.errors import VrrInputError
 from vrr.optics.eye import Eye
-from vrr.optics.focus import accommodation_amplitude_d, best_focus, defocus_coefficient_um
+from vrr.optics.focus import (
+    accommodation_amplitude_d,
+    best_focus,
+    defocus_coefficient_um,
+    strehl_ratio,
+)
 
 
 def _astigmat(cyl_d, axis_deg, pupil_mm=6.0, sphere_eq_d=0.0):
@@ -100,6 +105,25 @@ def test_best_focus_of_a_myope_is_its_refraction():
     c = np.zeros(5)
     c[4] = defocus_coefficient_um(0.8, 4.0)  # +0.8 D of myopic defocus: M = −0.8
     assert best_focus(c, pupil_mm=4.0, wavelength_nm=550.0) == pytest.approx(-0.8, abs=0.005)
+
+
+def test_best_focus_of_balanced_spherical_aberration_is_zero():
+    # Z₄⁰ is balanced against defocus (orthogonal to Z₂⁰): in the Maréchal regime the Strehl
+    # ratio is highest where the RMS is least, at no added defocus.
+    c = np.zeros(13)
+    c[12] = 0.02
+    assert best_focus(c, pupil_mm=6.0, wavelength_nm=550.0) == pytest.approx(0.0, abs=0.002)
+
+
+def test_best_focus_is_the_highest_strehl_of_a_dense_scan():
+    # independent of the search's coarse steps and refinement: brute force at 0.005 D
+    c = np.zeros(13)
+    c[12], c[7] = 0.03, 0.05  # spherical aberration and vertical coma (peak off-axis)
+    c[4] = defocus_coefficient_um(0.6, 5.0)
+    kw = dict(pupil_mm=5.0, wavelength_nm=550.0)
+    grid = np.arange(-1.2, 0.0, 0.005)
+    dense = grid[int(np.argmax([strehl_ratio(c, defocus_d=d, **kw) for d in grid]))]
+    assert best_focus(c, **kw) == pytest.approx(dense, abs=0.005)
 
 
 def test_myope_at_40cm_keeps_half_a_diopter_of_blur():

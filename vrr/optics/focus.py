@@ -15,7 +15,6 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft as sfft
-from scipy.optimize import minimize_scalar
 
 from vrr.checks import MAX_ACCOMMODATION_D, MIN_FIXATION_M, PUPIL_MM_RANGE, as_float, number
 from vrr.errors import VrrInputError
@@ -208,8 +207,12 @@ def eye_state(eye, *, pupil_mm, focus_m=None, accommodation_d=None, age_years=No
 
 
 @lru_cache(maxsize=8)
-def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
-    """Amplitude, wavefront (µm) and r² (mm²) on an n × n pupil grid (row 0 = +y), cached."""
+def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across, wavelength_nm):
+    """Pupil function A·exp(−2πi·W/λ), the axis (mm) and Σ A on an n × n grid (row 0 = +y), cached.
+
+    The through-focus search multiplies this one field by each defocus's phase factor
+    (:func:`_phase`) instead of taking the exponential of W again.
+    """
     c = np.frombuffer(coeff_key, dtype=float)
     r = pupil_mm / 2.0
     t = (np.arange(n_across) - (n_across - 1) / 2.0) / (n_across / 2.0)
@@ -219,50 +222,89 @@ def _pupil_field(coeff_key, pupil_mm, sce_rho, n_across):
     if sce_rho is not None:
         amp *= sce_amplitude(np.hypot(X, Y) * r, sce_rho)
     W = np.where(inside, wavefront_grid(c, t, -t), 0.0)
-    r2 = (X * X + Y * Y) * r * r * inside
-    for a in (amp, W, r2):
-        a.setflags(write=False)
-    return amp, W, r2
+    U0 = amp * np.exp((-2j * np.pi / (wavelength_nm * 1e-3)) * W)
+    U0.setflags(write=False)
+    return U0, t * r, float(amp.sum())
 
 
-def _samples_across(coefficients_um, pupil_mm, wavelength_nm, extra_defocus=0.0, cap=512):
-    g = geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=extra_defocus)
+def _samples_across(coefficients_um, pupil_mm, wavelength_nm, defoci=(0.0,), cap=512):
+    """Pupil samples across for a phase step < π/2 at the steepest point, at every one of
+    ``defoci`` (D): the slope is convex in ΔD, so the ends of a range stand for all of it."""
+    g = max(geometric_half_width_mrad(coefficients_um, pupil_mm=pupil_mm, defocus_d=d)
+            for d in defoci)
     # phase step < π/2 between samples at the steepest point: dx < λ/(4 g)
     need = 4.0 * g * pupil_mm / (wavelength_nm * 1e-3)
     return int(min(cap, max(96, math.ceil(need))))
 
 
-def _peak(amp, phase_um, wavelength_nm, n, candidates=8):
-    """Peak of |DFT(pupil)|² normalised by (Σ amp)².
+def _serial_blas():
+    """A context in which BLAS runs on the calling thread (threadpoolctl).
+
+    The zoomed peak search's small complex products (9 × n by n × n) woke OpenBLAS's threads,
+    which then spun against the FFT's: 47 ms a product against 0.7 ms on one thread, and a best
+    focus of 2.4–18 s instead of 0.3 s on a loaded 2-core machine (issue 13). Imported here, on
+    first use: ``import vrr`` and reading an eye do not need it.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _phase(defocus_d, axis_mm, wavelength_nm):
+    """exp(−iπ·ΔD·(x² + y²)/λ) on the grid (x along ``axis_mm``, mm): the pupil factor of a
+    defocus ΔD (D), ΔD·r²/2 µm of wavefront, as the outer product of two vectors."""
+    e = np.exp((-1j * np.pi * defocus_d / (wavelength_nm * 1e-3)) * axis_mm**2)
+    return e[:, None] * e[None, :]
+
+
+def _peak(U0, n, candidates=8):
+    """Peak of |DFT(U0)|² (U0: the n × n pupil function).
 
     FFT on a 2× padded grid, then each of the ``candidates`` brightest coarse samples is refined by
     small matrix DFTs zooming in four times (a speckled PSF has several near-equal maxima).
     """
-    lam = wavelength_nm * 1e-3
-    U0 = amp * np.exp(-2j * np.pi * phase_um / lam)
+    return _zoomed_peak(U0, _brightest(U0, n, candidates))
+
+
+def _brightest(U0, n, candidates):
+    """Frequencies (cycles per pupil sample) of the ``candidates`` brightest samples of the
+    2×-padded FFT of U0, and that grid's spacing."""
     pad = sfft.next_fast_len(2 * n)
-    F = sfft.fft2(U0, s=(pad, pad), workers=-1)
-    inten = (F.real**2 + F.imag**2).ravel()
-    top = np.argpartition(inten, -candidates)[-candidates:]
+    # single precision finds the candidates; their values and the zoom are in double
+    F = sfft.fft2(U0.astype(np.complex64), s=(pad, pad), workers=1)
+    inten = F.real**2
+    inten += F.imag**2
+    flat = inten.ravel()
+    top = np.argpartition(flat, -candidates)[-candidates:]
+    # With 2× padding every peak has a sample within a quarter of λ/D on each axis, where even
+    # the sharpest (Airy) core keeps 72 % of its height: samples under half the brightest lie
+    # near no peak that could be the highest, and are not zoomed.
+    top = top[flat[top] >= 0.5 * flat[top].max()]
     freqs = np.fft.fftfreq(pad)
-    idx = np.arange(n)
-    best = float(inten[top].max())
-    for k in top:
-        u, v = freqs[k // pad], freqs[k % pad]
-        here = inten[k]
-        step = 1.0 / pad
+    return [(freqs[k // pad], freqs[k % pad]) for k in top], 1.0 / pad
+
+
+def _zoomed_peak(U0, found):
+    """The highest |DFT(U0)|² near the frequencies ``found`` (from :func:`_brightest`): each one
+    zoomed in four times by 9 × 9 matrix DFTs (±1.33 grid steps around it in all)."""
+    starts, spacing = found
+    idx = np.arange(U0.shape[0])
+    best = 0.0
+    for u, v in starts:
+        here = abs(np.exp(-2j * np.pi * u * idx) @ U0 @ np.exp(-2j * np.pi * v * idx)) ** 2
+        step = spacing
         for _ in range(4):
             off = np.linspace(-step, step, 9)
             Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
             Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
             Z = np.abs(Er @ U0 @ Ec.T) ** 2
-            a, b = np.unravel_index(np.argmax(Z), Z.shape)
-            if Z[a, b] >= here:
-                here = Z[a, b]
-                u, v = u + off[a], v + off[b]
+            i, j = np.unravel_index(np.argmax(Z), Z.shape)
+            if Z[i, j] >= here:
+                here = Z[i, j]
+                u, v = u + off[i], v + off[j]
             step /= 4.0
         best = max(best, float(here))
-    return best / float(amp.sum()) ** 2
+    return best
 
 
 def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
@@ -288,21 +330,58 @@ def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce
         In (0, 1].
     """
     c = np.ascontiguousarray(coefficients_um, dtype=float)
-    n = _samples_across(c, pupil_mm, wavelength_nm, defocus_d, _max_samples)
-    amp, W, r2 = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n)
-    return min(1.0, _peak(amp, W + 0.5 * defocus_d * r2, wavelength_nm, n, _candidates))
+    d = float(defocus_d)
+    n = _samples_across(c, pupil_mm, wavelength_nm, (d,), _max_samples)
+    U0, axis, total = _pupil_field(c.tobytes(), float(pupil_mm), sce_rho, n, float(wavelength_nm))
+    U = U0 * _phase(d, axis, wavelength_nm) if d else U0
+    with _serial_blas():
+        return min(1.0, _peak(U, n, _candidates) / total**2)
 
 
 def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
     """The defocus ΔD (D) that maximises the Strehl ratio of the pupil.
 
     Scans ΔD around the second-order and paraxial refractions (widened by the defocus equivalent
-    of the higher-order RMS) in steps of half the depth of focus (λ/14 RMS, Maréchal) or finer than
-    1/150 of the range, with a coarse pupil sampling; then refines the best step with a bounded
-    Brent search at full sampling.
+    of the higher-order RMS) in steps of the depth of focus (λ/14 RMS, Maréchal: a third of the
+    aberration-free through-focus peak's half width) or finer than 1/100 of the range, with a
+    coarse pupil sampling and the FFT's samples of the PSF; then refines the best step by a
+    golden-section search to 5·10⁻⁴ D with the zoomed peak at full sampling (the peak's
+    candidates found once, in the bracket's middle).
     """
     c = np.ascontiguousarray(coefficients_um, dtype=float)
     return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
+
+
+#: Pupil samples across (at most) of the coarse through-focus scan, and its PSFs per FFT batch.
+SCAN_SAMPLES = 128
+SCAN_BATCH = 16
+#: Interval (D) to which the golden-section refinement narrows the best focus.
+FOCUS_TOLERANCE_D = 5e-4
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _scan(U0, axis, total, n, wavelength_nm, grid):
+    """Coarse Strehl (the highest FFT sample of a 2×-padded PSF) at each ΔD of ``grid`` (D).
+
+    The defoci are evenly spaced, so each field is the previous one times one phase factor; the
+    PSFs are transformed in batches in single precision (the scan only ranks the steps).
+    """
+    pad = sfft.next_fast_len(2 * n)
+    step = _phase(grid[1] - grid[0], axis, wavelength_nm) if grid.size > 1 else None
+    U = U0 * _phase(grid[0], axis, wavelength_nm)
+    out = np.empty(grid.size)
+    for s in range(0, grid.size, SCAN_BATCH):
+        k = min(SCAN_BATCH, grid.size - s)
+        batch = np.empty((k, n, n), dtype=np.complex64)
+        for i in range(k):
+            batch[i] = U
+            if step is not None:
+                U = U * step
+        F = sfft.fft2(batch, s=(pad, pad), axes=(-2, -1), workers=-1, overwrite_x=True)
+        inten = F.real**2
+        inten += F.imag**2
+        out[s:s + k] = inten.reshape(k, -1).max(axis=1)
+    return out / total**2
 
 
 @lru_cache(maxsize=64)
@@ -320,16 +399,35 @@ def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
     lo = min(m2, mp) - margin
     hi = max(m2, mp) + margin
     dof = 4.0 * math.sqrt(3.0) * (wavelength_nm * 1e-3 / 14.0) / r2
-    step = max(min(0.05, 0.5 * dof), (hi - lo) / 150.0)
+    step = max(min(0.1, dof), (hi - lo) / 100.0)
     grid = np.arange(lo, hi + step / 2, step)
-
-    def s(d, cap):
-        return strehl_ratio(c, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm, defocus_d=d,
-                            sce_rho=sce_rho, _max_samples=cap, _candidates=3)
-
-    vals = np.array([s(d, 128) for d in grid])
+    n_scan = _samples_across(c, pupil_mm, wavelength_nm, (grid[0], grid[-1]), SCAN_SAMPLES)
+    U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_scan, wavelength_nm)
+    vals = _scan(U0, axis, total, n_scan, wavelength_nm, grid)
     i = int(np.argmax(vals))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = minimize_scalar(lambda d: -s(d, 256), bounds=(a, b), method="bounded",
-                          options={"xatol": 1e-4})
-    return float(res.x)
+    # refinement: one field at the sampling the bracket's steeper end needs
+    n_fine = _samples_across(c, pupil_mm, wavelength_nm, (a, b), 256)
+    U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_fine, wavelength_nm)
+
+    with _serial_blas():
+        # the bracket spans a step or two of the depth of focus: the peak's candidates found
+        # once at its middle are each zoomed at every ΔD tried (no FFT per evaluation)
+        found = _brightest(U0 * _phase(0.5 * (a + b), axis, wavelength_nm), n_fine, 3)
+        return _golden(lambda d: _zoomed_peak(U0 * _phase(d, axis, wavelength_nm), found), a, b)
+
+
+def _golden(s, a, b):
+    """Golden-section search for the maximum of ``s`` on [a, b] to :data:`FOCUS_TOLERANCE_D`."""
+    x1, x2 = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+    f1, f2 = s(x1), s(x2)
+    while b - a > FOCUS_TOLERANCE_D:
+        if f1 >= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - GOLDEN * (b - a)
+            f1 = s(x1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + GOLDEN * (b - a)
+            f2 = s(x2)
+    return float(x1 if f1 >= f2 else x2)
