@@ -5,6 +5,8 @@ import pytest
 
 from vrr.color import (
     CHANNEL_WAVELENGTHS_NM,
+    XYZ_TO_SRGB,
+    cie1931_cmfs,
     colour_science,
     decode,
     encode,
@@ -28,6 +30,22 @@ def test_channel_weights_are_the_clipped_srgb_matching_functions_ordered_by_wave
     centroid = w @ CHANNEL_WAVELENGTHS_NM
     assert centroid[0] > centroid[1] > centroid[2]  # R longest, B shortest
     assert 590 < centroid[0] < 620 and 440 < centroid[2] < 465
+
+
+def test_bundled_tables_and_transfer_are_colour_sciences():
+    # vrr carries the CMF table, the IEC matrix and the sRGB curves so that a render does not
+    # import colour-science; they must be colour-science's to the digit
+    colour = colour_science()
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    wl, xyz = cie1931_cmfs()
+    np.testing.assert_array_equal(wl, cmfs.wavelengths)
+    np.testing.assert_allclose(xyz, cmfs.values, rtol=1e-9, atol=0)
+    np.testing.assert_array_equal(XYZ_TO_SRGB, colour.RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB)
+    x = np.concatenate([np.linspace(-0.1, 1.2, 2001), [0.0031308, 0.04045, np.nan]])
+    np.testing.assert_allclose(encode(x, "srgb"), colour.cctf_encoding(x, function="sRGB"),
+                               rtol=2e-6, atol=1e-7)
+    np.testing.assert_allclose(decode(x, "srgb"), colour.cctf_decoding(x, function="sRGB"),
+                               rtol=2e-6, atol=1e-7)
 
 
 def test_luminance_weights_peak_near_555nm():

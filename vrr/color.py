@@ -1,18 +1,21 @@
 """Colour glue over colour-science: sRGB channel sensitivities over wavelength, display encodings.
 
 All blurring in vrr happens in linear light. Display-encoded images (sRGB) are decoded on input and
-re-encoded on output here, with colour-science's transfer functions.
+re-encoded on output here, with the IEC 61966-2-1 transfer functions (colour-science's formulas,
+written out: importing colour-science takes about a second and imports matplotlib).
 
 References
 ----------
-- CIE 1931 2° standard observer colour-matching functions (colour-science ``MSDS_CMFS``).
-- IEC 61966-2-1:1999 (sRGB): primaries, D65 white, transfer function.
+- CIE 1931 2° standard observer colour-matching functions: ``vrr/data/cie1931_2deg_cmfs.tsv``,
+  colour-science's ``MSDS_CMFS`` table (CVRL) with its digits (tests/test_color.py compares).
+- IEC 61966-2-1:1999 (sRGB): primaries, D65 white, XYZ → RGB matrix, transfer function.
 """
 
 from __future__ import annotations
 
 import warnings
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 
@@ -35,13 +38,30 @@ CHANNEL_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
 ENCODINGS = ("linear", "srgb")
 
 
+#: The CIE 1931 2° colour-matching functions, 360–830 nm in 1 nm steps (provenance in the file).
+CMFS_TABLE = Path(__file__).parent / "data" / "cie1931_2deg_cmfs.tsv"
+
+#: XYZ → linear sRGB, IEC 61966-2-1:1999's matrix (the one colour-science uses for "sRGB").
+XYZ_TO_SRGB = np.array([[3.2406, -1.5372, -0.4986],
+                        [-0.9689, 1.8758, 0.0415],
+                        [0.0557, -0.2040, 1.0570]])
+
+
+@cache
+def cie1931_cmfs():
+    """(wavelengths (n,) nm, x̄ȳz̄ (n, 3)) of the CIE 1931 2° observer, read once, read-only."""
+    table = np.loadtxt(CMFS_TABLE, comments="#", skiprows=6)
+    table.setflags(write=False)
+    return table[:, 0], table[:, 1:]
+
+
 def _cie1931(wavelengths_nm):
     """(wavelengths, x̄ȳz̄ of shape (3, n)) from the CIE 1931 2° observer, checked for domain."""
     wl = np.asarray(wavelengths_nm, dtype=float).ravel()
     if wl.size == 0 or not np.all(np.isfinite(wl)) or wl.min() < 360 or wl.max() > 830:
         raise VrrInputError(f"`wavelengths_nm` must be finite values within 360–830 nm; got {wl}")
-    cmfs = colour_science().MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    return wl, np.stack([np.interp(wl, cmfs.wavelengths, cmfs.values[:, i]) for i in range(3)])
+    grid, values = cie1931_cmfs()
+    return wl, np.stack([np.interp(wl, grid, values[:, i]) for i in range(3)])
 
 
 def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
@@ -62,7 +82,7 @@ def srgb_channel_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
         Rows R, G, B; each row sums to 1. Dimensionless.
     """
     wl, xyz = _cie1931(wavelengths_nm)
-    rgb = colour_science().RGB_COLOURSPACES["sRGB"].matrix_XYZ_to_RGB @ xyz
+    rgb = XYZ_TO_SRGB @ xyz
     rgb = np.clip(rgb, 0.0, None)
     sums = rgb.sum(axis=1, keepdims=True)
     if np.any(sums <= 0):
@@ -131,21 +151,50 @@ def luminance_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
     return (xyz[1] / xyz[1].sum())[None, :]
 
 
+#: Elements per pass of the transfer functions: their temporaries stay a few MiB at any image size.
+TRANSFER_CHUNK = 2**20
+
+
+def _transfer(image, encoding, curve):
+    """A float32 copy of ``image`` with ``curve`` applied in place, chunk by chunk."""
+    if encoding not in ENCODINGS:
+        raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")
+    if encoding == "linear":
+        return np.asarray(image, dtype=np.float32)
+    out = np.array(image, dtype=np.float32, order="C")  # a copy: the input never changes
+    flat = out.reshape(-1)  # a view (C order)
+    for s in range(0, flat.size, TRANSFER_CHUNK):
+        curve(flat[s:s + TRANSFER_CHUNK])
+    return out
+
+
+def _srgb_decode(v):
+    """IEC 61966-2-1 EOTF in place: V/12.92 up to 0.04045, ((V + 0.055)/1.055)^2.4 above."""
+    low = v <= np.float32(12.92 * 0.0031308)
+    lin = v / np.float32(12.92)
+    np.add(v, np.float32(0.055), out=v)
+    np.multiply(v, np.float32(1.0 / 1.055), out=v)
+    with np.errstate(invalid="ignore"):
+        np.power(v, np.float32(2.4), out=v)
+    np.copyto(v, lin, where=low)
+
+
+def _srgb_encode(v):
+    """The inverse: 12.92·L up to 0.0031308, 1.055·L^(1/2.4) − 0.055 above."""
+    low = v <= np.float32(0.0031308)
+    lin = v * np.float32(12.92)
+    with np.errstate(invalid="ignore"):
+        np.power(v, np.float32(1.0 / 2.4), out=v)
+    np.multiply(v, np.float32(1.055), out=v)
+    np.subtract(v, np.float32(0.055), out=v)
+    np.copyto(v, lin, where=low)
+
+
 def decode(image, encoding: str) -> np.ndarray:
     """Display-encoded values → linear light (float32). ``encoding`` is 'linear' or 'srgb'."""
-    image = np.asarray(image, dtype=np.float32)
-    if encoding == "linear":
-        return image
-    if encoding == "srgb":
-        return np.asarray(colour_science().cctf_decoding(image, function="sRGB"), dtype=np.float32)
-    raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")
+    return _transfer(image, encoding, _srgb_decode)
 
 
 def encode(image, encoding: str) -> np.ndarray:
     """Linear light → display-encoded values (float32), the inverse of :func:`decode`."""
-    image = np.asarray(image, dtype=np.float32)
-    if encoding == "linear":
-        return image
-    if encoding == "srgb":
-        return np.asarray(colour_science().cctf_encoding(image, function="sRGB"), dtype=np.float32)
-    raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")
+    return _transfer(image, encoding, _srgb_encode)

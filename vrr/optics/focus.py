@@ -237,17 +237,23 @@ def _samples_across(coefficients_um, pupil_mm, wavelength_nm, defoci=(0.0,), cap
     return int(min(cap, max(96, math.ceil(need))))
 
 
+@lru_cache(maxsize=1)
+def _blas_controller():
+    """threadpoolctl's view of the loaded BLAS libraries, found once (a search of the process's
+    libraries, tens of ms), imported on first use: ``import vrr`` and reading an eye skip it."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 def _serial_blas():
     """A context in which BLAS runs on the calling thread (threadpoolctl).
 
     The zoomed peak search's small complex products (9 × n by n × n) woke OpenBLAS's threads,
     which then spun against the FFT's: 47 ms a product against 0.7 ms on one thread, and a best
-    focus of 2.4–18 s instead of 0.3 s on a loaded 2-core machine (issue 13). Imported here, on
-    first use: ``import vrr`` and reading an eye do not need it.
+    focus of 2.4–18 s instead of 0.3 s on a loaded 2-core machine (issue 13).
     """
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 def _phase(defocus_d, axis_mm, wavelength_nm):
@@ -286,25 +292,34 @@ def _brightest(U0, n, candidates):
 
 def _zoomed_peak(U0, found):
     """The highest |DFT(U0)|² near the frequencies ``found`` (from :func:`_brightest`): each one
-    zoomed in four times by 9 × 9 matrix DFTs (±1.33 grid steps around it in all)."""
+    zoomed in four times by 9 × 9 matrix DFTs (±1.33 grid steps around it in all).
+
+    The candidates are zoomed level by level; after the first level (points a quarter of a grid
+    step apart, ≤ λ/8D: even the sharpest core keeps 98 % of its height within half of that)
+    those below 95 % of the best so far cannot become it and are dropped.
+    """
     starts, spacing = found
     idx = np.arange(U0.shape[0])
-    best = 0.0
+    live = []
     for u, v in starts:
         here = abs(np.exp(-2j * np.pi * u * idx) @ U0 @ np.exp(-2j * np.pi * v * idx)) ** 2
-        step = spacing
-        for _ in range(4):
-            off = np.linspace(-step, step, 9)
+        live.append([float(here), u, v])
+    step = spacing
+    for level in range(4):
+        off = np.linspace(-step, step, 9)
+        for cand in live:
+            here, u, v = cand
             Er = np.exp(-2j * np.pi * np.outer(u + off, idx))
             Ec = np.exp(-2j * np.pi * np.outer(v + off, idx))
             Z = np.abs(Er @ U0 @ Ec.T) ** 2
             i, j = np.unravel_index(np.argmax(Z), Z.shape)
             if Z[i, j] >= here:
-                here = Z[i, j]
-                u, v = u + off[i], v + off[j]
-            step /= 4.0
-        best = max(best, float(here))
-    return best
+                cand[:] = [float(Z[i, j]), u + off[i], v + off[j]]
+        if level == 0:
+            top = max(c[0] for c in live)
+            live = [c for c in live if c[0] >= 0.95 * top]
+        step /= 4.0
+    return max(c[0] for c in live)
 
 
 def strehl_ratio(coefficients_um, *, pupil_mm, wavelength_nm, defocus_d=0.0, sce_rho=None,
