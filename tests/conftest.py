@@ -40,3 +40,10 @@ def write_uint16_png(path, counts):
     assert out.open(str(path), spec)
     assert out.write_image(counts[:, :, np.newaxis])
     out.close()
+
+
+@pytest.fixture(autouse=True)
+def kernel_cache_in_tmp(tmp_path_factory, monkeypatch):
+    """Every test's kernel cache (vrr.optics.bank_cache) lives in a fresh temporary folder, never
+    in the user's cache folder."""
+    monkeypatch.setenv("VRR_CACHE_DIR", str(tmp_path_factory.mktemp("vrr-cache")))

@@ -94,10 +94,24 @@ def _cmd_simulate(args):
     progress = None if args.quiet else Progress(f"vrr simulate ({args.method})")
     step_d = _DEFAULT_STEP_D if args.step_d is None else args.step_d
     if args.method == "slices" and args.optics == "eye":
+        stored = None
+        if not args.no_cache:  # kernels kept on disk from earlier runs (vrr.optics.bank_cache)
+            from vrr.optics.bank_cache import BankStore, StoredKernelBank
+
+            channels = scene.rgb.shape[2]
+            stored = StoredKernelBank(optics.kernel_bank(scene.pixel_pitch_rad,
+                                                         channels=channels), BankStore())
+            optics.use_kernel_bank(stored, pixel_pitch_rad=scene.pixel_pitch_rad,
+                                   channels=channels)
         image = simulate(scene, optics, step_d=step_d, max_memory_bytes=budget - frame,
                          explain=explain, tile_px=tile, quality=args.quality,
                          wavelengths_per_channel=optics.wavelengths_per_channel,
                          progress=progress)
+        if stored is not None:
+            stored.save()
+            if explain is not None:
+                for line in [stored.describe(), *stored.store.notes]:
+                    explain(line)
     else:
         from vrr.methods import render
 
@@ -146,6 +160,9 @@ def add_simulate(sub):
     g.add_argument("--explain", action="store_true",
                    help="print the plan: eye state, slices used and skipped, PSF sizes")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--no-cache", action="store_true",
+                   help="neither read nor write the kernel cache (the user's cache folder, or "
+                        "$VRR_CACHE_DIR): compute every kernel")
     p.add_argument("--out", required=True, metavar="OUT",
                    help="output image: .exr (linear) or .png/.jpg/.tif (display-encoded)")
     p.add_argument("--force", action="store_true", help="replace an existing output")

@@ -200,7 +200,7 @@ def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
              crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
              tile_px=None, wavelengths_per_channel="spectral", quality=None,
              explain: Callable | None = None, progress: Callable | None = None,
-             **eye_options) -> np.ndarray:
+             kernel_bank=None, **eye_options) -> np.ndarray:
     """The scene as ``eye`` sees it, in linear light: :func:`slices` with an EyeOptics.
 
     Parameters
@@ -230,6 +230,10 @@ def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
     quality : {'draft', 'standard', 'high'}, optional
         A preset on the measured accuracy–time front (:mod:`vrr.methods.quality`): it sets
         ``step_d``, ``crop_energy``, ``wavelengths_per_channel`` and the kernels' precision.
+    kernel_bank : vrr.KernelBank, optional
+        Kernels kept from an earlier render of the same eye, pupil, pixel pitch and light
+        (``EyeOptics(...).kernel_bank(scene.pixel_pitch_rad, channels=3)``; any scene or focus):
+        the slices it holds are not computed again (:meth:`EyeOptics.use_kernel_bank`).
 
     Returns
     -------
@@ -263,6 +267,9 @@ def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
             raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
         optics = EyeOptics(eye, wavelengths_per_channel=wavelengths_per_channel,
                            max_memory_bytes=max_memory_bytes, workers=workers, **eye_options)
+    if kernel_bank is not None:
+        optics.use_kernel_bank(kernel_bank, pixel_pitch_rad=scene.pixel_pitch_rad,
+                               channels=scene.rgb.shape[2])
     if chosen is not None:
         optics.state.notes.append(describe(chosen.name))
         optics.kernel_bank(scene.pixel_pitch_rad,

@@ -263,6 +263,38 @@ class EyeOptics(Optics):
         """The :class:`vrr.optics.psf.KernelBank` serving ``channels`` at ``pixel_pitch_rad``."""
         return self._bank(number(pixel_pitch_rad, "pixel_pitch_rad", "radians"), channels)
 
+    def use_kernel_bank(self, bank, *, pixel_pitch_rad, channels: int) -> None:
+        """Serve ``channels``-channel scenes at ``pixel_pitch_rad`` (rad) from ``bank``.
+
+        ``bank``: a :class:`~vrr.optics.psf.KernelBank` kept from an earlier render (another
+        scene, another focus: kernels depend on the slice's ΔD, not on the accommodation) or a
+        :class:`~vrr.optics.bank_cache.StoredKernelBank`; its kernels are reused. Refused
+        (:class:`~vrr.errors.VrrInputError`) when it was made for another eye, pupil, pitch,
+        light or precision than this optics would use: its kernels would be wrong here.
+        """
+        from vrr.optics.bank_cache import bank_identity
+
+        pitch = number(pixel_pitch_rad, "pixel_pitch_rad", "radians")
+        own = KernelBank(
+            self.eye, pupil_mm=self.state.pupil_mm, pixel_arcmin=pitch / ARCMIN,
+            weights=self.light(channels)[1].weights,
+            wavelengths_nm=self.light(channels)[1].wavelengths_nm, lca=self.lca,
+            keep_tilt=self.keep_tilt, sce=self.sce)
+        own.precision = getattr(bank, "precision", own.precision)
+        try:
+            theirs = bank_identity(bank)
+        except AttributeError:
+            raise VrrInputError(f"`kernel_bank` must be a vrr.KernelBank; got "
+                                f"{type(bank).__name__}") from None
+        mine = bank_identity(own)
+        wrong = sorted(k for k in mine if mine[k] != theirs.get(k))
+        if wrong:
+            raise VrrInputError(
+                f"`kernel_bank` was made for other {', '.join(wrong)} than this eye's render "
+                f"(eye, pupil, pixel pitch, wavelengths and their weights must match); make it "
+                f"with this optics: EyeOptics.kernel_bank(pixel_pitch_rad, channels=...)")
+        self._banks[(pitch, 1 if channels == 1 else 3)] = bank
+
     def kernel(self, defocus_d, *, pixel_pitch_rad, channel=None) -> np.ndarray:
         """The eye's patient-view PSF at defocus ``defocus_d`` (D), pixel-integrated, float32.
 

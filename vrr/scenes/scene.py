@@ -613,12 +613,21 @@ def demo_scene(name: str) -> Scene:
                             f"{', '.join('demo:' + n for n in DEMO_SCENES)}")
     from skimage import data
 
+    image, disparity = (Path(data.data_dir) / f for f in ("motorcycle_left.png",
+                                                             "motorcycle_disp.npz"))
     try:
-        left, _right, disp = data.stereo_motorcycle()
+        if image.is_file() and disparity.is_file():
+            # read directly: skimage.io scans its plugins on import (0.5 s) for the same pixels
+            left, _, _ = read_image(image)
+            with np.load(disparity) as z:
+                disp = z["arr_0"]
+        else:
+            left, _right, disp = data.stereo_motorcycle()
+            left = np.asarray(left, dtype=np.float32) / 255.0
     except Exception as exc:  # the data may need fetching (pooch)
         raise VrrInputError(f"demo:{name}: scikit-image could not provide the Motorcycle data "
                             f"({exc}); install scikit-image's data or load a scene file") from exc
-    rgb = color.decode(np.asarray(left, dtype=np.float32) / 255.0, "srgb")
+    rgb = color.decode(left, "srgb")
     cal = MOTORCYCLE_CALIBRATION
     depth_raw = disparity_to_depth_m(disp, baseline_mm=cal["baseline_mm"],
                                      focal_px=cal["focal_px"], doffs_px=cal["doffs_px"])
