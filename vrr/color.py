@@ -155,13 +155,16 @@ def luminance_weights(wavelengths_nm=CHANNEL_WAVELENGTHS_NM) -> np.ndarray:
 TRANSFER_CHUNK = 2**20
 
 
-def _transfer(image, encoding, curve):
-    """A float32 copy of ``image`` with ``curve`` applied in place, chunk by chunk."""
+def _transfer(image, encoding, curve, in_place):
+    """A float32 copy of ``image`` (or, ``in_place``, the float32 C-ordered array itself) with
+    ``curve`` applied in place, chunk by chunk."""
     if encoding not in ENCODINGS:
         raise VrrInputError(f"`encoding` must be one of {', '.join(ENCODINGS)}; got {encoding!r}")
     if encoding == "linear":
         return np.asarray(image, dtype=np.float32)
-    out = np.array(image, dtype=np.float32, order="C")  # a copy: the input never changes
+    reuse = (in_place and isinstance(image, np.ndarray) and image.dtype == np.float32
+             and image.flags.c_contiguous and image.flags.writeable)
+    out = image if reuse else np.array(image, dtype=np.float32, order="C")
     flat = out.reshape(-1)  # a view (C order)
     for s in range(0, flat.size, TRANSFER_CHUNK):
         curve(flat[s:s + TRANSFER_CHUNK])
@@ -190,11 +193,16 @@ def _srgb_encode(v):
     np.copyto(v, lin, where=low)
 
 
-def decode(image, encoding: str) -> np.ndarray:
-    """Display-encoded values → linear light (float32). ``encoding`` is 'linear' or 'srgb'."""
-    return _transfer(image, encoding, _srgb_decode)
+def decode(image, encoding: str, *, in_place: bool = False) -> np.ndarray:
+    """Display-encoded values → linear light (float32). ``encoding`` is 'linear' or 'srgb'.
+
+    ``in_place``: a writeable, C-ordered float32 ``image`` is decoded in its own memory (a
+    24-megapixel frame then needs no second copy); anything else is copied as without it.
+    """
+    return _transfer(image, encoding, _srgb_decode, in_place)
 
 
-def encode(image, encoding: str) -> np.ndarray:
-    """Linear light → display-encoded values (float32), the inverse of :func:`decode`."""
-    return _transfer(image, encoding, _srgb_encode)
+def encode(image, encoding: str, *, in_place: bool = False) -> np.ndarray:
+    """Linear light → display-encoded values (float32), the inverse of :func:`decode`
+    (``in_place`` as there)."""
+    return _transfer(image, encoding, _srgb_encode, in_place)

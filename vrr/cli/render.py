@@ -54,6 +54,26 @@ def _check_render_options(args):
                                 "(or --quality)")
 
 
+#: Bytes per pixel that loading a scene holds at its peak: linear float32 RGB (decoded in place),
+#: the depth map read and filled (float32, float64 on the way) and its mask; measured 0.73 GB
+#: for a 24-megapixel PNG with a .npy depth map, read and written (about 30 bytes a pixel).
+LOAD_BYTES_PER_PX = 32
+
+
+def _check_scene_fits(scene_path, budget: int) -> None:
+    """Refuse, from the image's header and before its pixels are read, a scene that cannot even
+    be loaded within the memory budget (bytes)."""
+    from vrr.scenes.io import image_shape
+
+    height, width, _ = image_shape(scene_path)
+    need = LOAD_BYTES_PER_PX * height * width
+    if need > budget:
+        raise VrrInputError(
+            f"--max-memory-gb: loading this {width}×{height} scene ({scene_path}) needs about "
+            f"{size(need)}, over the budget of {size(budget)}; raise --max-memory-gb or use a "
+            "smaller image")
+
+
 def _cmd_simulate(args):
     from vrr.files import check_output
 
@@ -70,12 +90,14 @@ def _cmd_simulate(args):
     from vrr.scenes.io import write_image
     from vrr.scenes.scene import load_scene
 
+    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
+              else available_memory_bytes() // 2)
+    if not str(args.scene).startswith("demo:"):
+        _check_scene_fits(args.scene, budget)
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
     optics = simulation_optics(args)
-    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
-              else available_memory_bytes() // 2)
     # Measured peak of an untiled render: 6.3–7.8× the float32 RGB frame (README, "Memory").
     per_px = 10 * scene.rgb.itemsize * scene.rgb.shape[2]  # with a margin
     resident = scene.rgb.nbytes * 2 + scene.depth_m.size * 12  # scene, output, defocus map
@@ -193,6 +215,10 @@ def _cmd_compare(args):
 
     pyplot()  # a real matplotlib, or the line that says what to install, before any rendering
 
+    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
+              else available_memory_bytes() // 2)
+    if not str(args.scene).startswith("demo:"):
+        _check_scene_fits(args.scene, budget)
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)

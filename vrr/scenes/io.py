@@ -148,6 +148,20 @@ def _open_input(path: Path):
     return inp
 
 
+def image_shape(path) -> tuple[int, int, int]:
+    """(height, width, channels) of an image file from its header, without reading its pixels
+    (to weigh a scene against a memory budget before it is loaded)."""
+    path = Path(path)
+    if not path.is_file():
+        raise VrrInputError(f"{path}: no such file; check the path")
+    inp = _open_input(path)
+    try:
+        spec = inp.spec()
+        return int(spec.height), int(spec.width), int(spec.nchannels)
+    finally:
+        inp.close()
+
+
 def read_image(path, *, integer_counts: bool = False) -> tuple[np.ndarray, list[str], dict]:
     """Read an image file (EXR, PNG, JPEG, TIFF, or anything else OpenImageIO reads).
 
@@ -243,7 +257,8 @@ def _as_hwc(pixels, what: str) -> np.ndarray:
 
 
 def _check_finite(arr: np.ndarray, path, what: str) -> None:
-    if not np.all(np.isfinite(arr)):
+    rows = max(1, BAND_VALUES // max(1, arr[0].size))
+    if not all(np.isfinite(arr[r:r + rows]).all() for r in range(0, arr.shape[0], rows)):
         n_nan = int(np.count_nonzero(np.isnan(arr)))
         n_inf = int(np.count_nonzero(np.isinf(arr)))
         raise RuntimeError(f"{path}: refusing to write {what} with {n_nan} NaN and {n_inf} "
@@ -284,6 +299,28 @@ def _write_oiio(path: Path, data: np.ndarray, names, channel_types, attributes: 
     if not ok:
         raise VrrInputError(f"{path}: writing failed ({_one_line(err) or 'unknown error'}); "
                             "check the disk has room")
+
+
+#: Pixels × channels per band of the encoding for output: the temporaries of a 24-megapixel
+#: frame stay a few MiB instead of several copies of it (``--max-memory-gb`` holds).
+BAND_VALUES = 2**20
+
+
+def _stored(data: np.ndarray, colour_idx, enc: str, dtype, maxval) -> np.ndarray:
+    """The values as stored, band of rows by band: colour channels encoded, then (``maxval``)
+    clipped to [0, 1] and rounded to integer counts of ``dtype``."""
+    height, width, nchannels = data.shape
+    out = np.empty(data.shape, dtype)
+    rows = max(1, BAND_VALUES // (width * nchannels))
+    for r in range(0, height, rows):
+        part = np.array(data[r:r + rows], dtype=np.float32)
+        part[..., colour_idx] = color.encode(part[..., colour_idx], enc, in_place=True)
+        if maxval is not None:
+            np.clip(part, 0.0, 1.0, out=part)
+            part *= maxval
+            np.rint(part, out=part)
+        out[r:r + rows] = part
+    return out
 
 
 def _kind_of(path) -> str:
@@ -351,12 +388,11 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
                             "write PNG, TIFF or EXR instead")
     enc = DEFAULT_ENCODING[kind] if encoding == "auto" else encoding
     colour_idx = [i for i, n in enumerate(names) if n.rsplit(".", 1)[-1] not in ("A", "Z")]
-    stored = data.copy()
-    stored[..., colour_idx] = color.encode(data[..., colour_idx], enc)
     attrs = {"oiio:ColorSpace": _COLORSPACE_TAG[enc]}
     if kind == "exr":
         attrs["compression"] = "zip"
         ctype = oiio.TypeHalf if half else oiio.TypeFloat
+        stored = data if enc == "linear" else _stored(data, colour_idx, enc, np.float32, None)
         if half:
             if _beyond_half(stored):
                 raise VrrInputError(f"{path}: values beyond float16's range (±65504) for "
@@ -367,7 +403,7 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
                                 else (255, oiio.TypeUInt8, np.uint8))
         if kind == "jpeg":
             attrs["Compression"] = "jpeg:95"
-        stored = np.rint(np.clip(stored, 0.0, 1.0) * maxval).astype(dtype)
+        stored = _stored(data, colour_idx, enc, dtype, maxval)
         channel_types = [ctype] * nchannels
     attrs.update(attributes or {})
 
@@ -450,4 +486,4 @@ def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = No
     return atomic_write(path, write, force=force, inputs=inputs)
 
 
-__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_exr_rgbz"]
+__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_exr_rgbz", "image_shape"]

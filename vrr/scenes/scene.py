@@ -551,9 +551,12 @@ def load_scene(spec, *, depth=None, depth_scale_m: float | None = None, disparit
 
     pixels, names, meta = read_image(path)
     colour_idx, colour_layer = _pick_colour(names, path)
-    raw = pixels[..., colour_idx]
+    # the file's own array when it holds only the colour channels: no copy of a large frame
+    raw = pixels if colour_idx == list(range(pixels.shape[2])) else pixels[..., colour_idx]
     check_colour(raw, str(path))
-    rgb = color.decode(raw, meta["encoding"])
+    # decoded in its own memory: `raw` is not used again (a depth channel is read from
+    # `pixels`, which then has more channels than `raw` and is not `raw`)
+    rgb = color.decode(raw, meta["encoding"], in_place=True)
     height, width = raw.shape[:2]
     file_fovs = [(_file_fov(meta["attributes"], path), path)]
 
