@@ -3,6 +3,16 @@
 Run by hand (not part of the test suite)::
 
     python benchmarks/simulate.py [--size 1000] [--repeats 1]
+    python benchmarks/simulate.py --whole-process [--rounds 5] [--jobs deep,main,1mp]
+
+``--whole-process`` (issue 13, goals 4 and 6) times what a user waits for: whole processes, run
+in alternation round after round (medians), on scene files written once: ``vrr simulate``
+without its kernel cache (``--no-cache``: cold) and with a warm one (a second render with the
+same eye), against ``benchmarks/straightforward.py`` (the straightforward method, its own
+process). Jobs: ``deep`` — 1400 × 1400 px (1.96 MP) 0.4–4 m (19 slices), monochromatic 555 nm,
+accommodation 1 D; ``main`` — the README's main job (demo:motorcycle, the −3 D myope, 4 mm,
+fixating 3 m, 31 wavelengths) against a straightforward RGB version (three PSFs a slice);
+``1mp`` — the objects scene at 1000 × 1000, RGB, accommodation 1 D; ``16mp`` — 4000 × 4000.
 
 Scene: 1 megapixel (default 1000 × 1000, 40° wide) spanning 0.4–4 m: a textured floor receding
 from 0.4 m to 4 m, a wall at 4 m and three textured boxes at 0.6, 1.2 and 2.5 m (scikit-image
@@ -179,8 +189,115 @@ def _time_jobs(jobs, workers, threads):
     return _timed(jobs, one, workers, threads)
 
 
+def _peak_rss(argv, env):
+    """(seconds, peak RSS in bytes) of one whole process (``os.wait4``'s resource usage)."""
+    import subprocess
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t0
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{' '.join(map(str, argv))} failed:\n{err}")
+    return seconds, usage.ru_maxrss * 1024
+
+
+def whole_process(args):
+    """Whole-process timings: vrr cold and warm against the straightforward method."""
+    import shutil
+    import statistics
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from vrr.scenes.io import write_image
+
+    root = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    work = Path(tempfile.mkdtemp(prefix="vrr-bench-"))
+    env["VRR_CACHE_DIR"] = str(work / "cache")
+    py = sys.executable
+    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                if line.startswith("model name")), platform.processor())
+    print(f"machine: {cpu}, {os.cpu_count()} cores; load average at the start "
+          f"{os.getloadavg()[0]:.2f}; medians of {args.rounds} alternating rounds")
+    jobs = {}
+    for name in args.jobs.split(","):
+        if name == "main":
+            eye = "wavefronts/case_myope_-3D.csv"
+            vrr_args = ["--scene", "demo:motorcycle", "--eye", eye, "--pupil-mm", "4",
+                        "--focus-m", "3"]
+            # the straightforward script needs files and a given accommodation: the same
+            # scene, and the A that the eye reaches fixating 3 m (what vrr finds)
+            from vrr.optics.eye import Eye
+            from vrr.scenes.scene import demo_scene
+
+            sc = demo_scene("motorcycle")
+            a = Eye.from_file(eye).accommodation_d(3.0, pupil_mm=4.0)
+            fov = math.degrees(2 * math.atan(sc.pixel_pitch_rad * sc.rgb.shape[1] / 2))
+            write_image(work / "main.png", sc.rgb)
+            np.save(work / "main.npy", sc.depth_m)
+            straight = ["--scene", str(work / "main.png"), "--depth", str(work / "main.npy"),
+                        "--fov-deg", repr(fov), "--eye", eye, "--pupil-mm", "4",
+                        "--accommodation-d", repr(a)]
+        else:
+            n, mono = {"deep": (1400, True), "1mp": (1000, False), "16mp": (4000, False)}[name]
+            rgb, depth = (make_ramp_scene if name == "deep" else make_scene)(n)
+            write_image(work / f"{name}.png", rgb)
+            np.save(work / f"{name}.npy", depth)
+            common = ["--scene", str(work / f"{name}.png"), "--depth", str(work / f"{name}.npy"),
+                      "--fov-deg", "40", "--eye", "wavefronts/indiana_60_OD_r00.csv",
+                      "--pupil-mm", "5", "--accommodation-d", "1.0"]
+            if mono:
+                common += ["--monochromatic-nm", "555"]
+            vrr_args, straight = common, common
+        out = str(work / f"{name}_out.png")
+        budget = ["--max-memory-gb", str(args.max_memory_gb)] if args.max_memory_gb else []
+        jobs[name] = {
+            "vrr cold (--no-cache)": [py, "-m", "vrr.cli", "simulate", *vrr_args, "--out", out,
+                                      "--force", "--quiet", "--no-cache", *budget],
+            "vrr warm cache": [py, "-m", "vrr.cli", "simulate", *vrr_args, "--out", out,
+                               "--force", "--quiet", *budget],
+            "straightforward": [py, str(root / "benchmarks" / "straightforward.py"), *straight,
+                                "--out", str(work / f"{name}_straight.png")],
+        }
+    try:
+        for name, cases in jobs.items():
+            _peak_rss(cases["vrr warm cache"], env)  # fills the cache (and the file cache)
+            times = {c: [] for c in cases}
+            peaks = {c: 0 for c in cases}
+            for _ in range(args.rounds):
+                for case, argv in cases.items():
+                    t, rss = _peak_rss(argv, env)
+                    times[case].append(t)
+                    peaks[case] = max(peaks[case], rss)
+            med = {c: statistics.median(v) for c, v in times.items()}
+            base = med["straightforward"]
+            print(f"\n{name}: load average now {os.getloadavg()[0]:.2f}")
+            print("| case | median s | runs s | straightforward / it | peak RSS GB |")
+            print("|---|---|---|---|---|")
+            for case in cases:
+                runs = ", ".join(f"{t:.1f}" for t in times[case])
+                print(f"| {case} | {med[case]:.2f} | {runs} | {base / med[case]:.2f}× | "
+                      f"{peaks[case] / 2**30:.2f} |")
+            print(f"second render (warm) / first (cold): "
+                  f"{med['vrr warm cache'] / med['vrr cold (--no-cache)']:.2f}")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--whole-process", action="store_true",
+                   help="whole processes: vrr simulate cold and warm against the "
+                        "straightforward script (see the module notes)")
+    p.add_argument("--rounds", type=int, default=5, help="--whole-process: alternating rounds")
+    p.add_argument("--jobs", default="deep,main,1mp",
+                   help="--whole-process: comma-separated jobs among deep, main, 1mp, 16mp")
+    p.add_argument("--max-memory-gb", type=float, default=None,
+                   help="--whole-process: passed to vrr simulate")
     p.add_argument("--size", type=int, default=1000, help="image side, pixels (default 1000)")
     p.add_argument("--repeats", type=int, default=3, help="renders of each method; the fastest "
                    "is reported (default 3)")
@@ -193,6 +310,8 @@ def main(argv=None):
                    help="time vrr only (the full-frame method needs C·(slices) frame-sized "
                         "FFTs, too slow and too big at 24 megapixels)")
     args = p.parse_args(argv)
+    if args.whole_process:
+        return whole_process(args)
     n = args.size
     rgb, depth = (make_scene if args.scene == "objects" else make_ramp_scene)(n)
     pitch = 2 * math.tan(math.radians(20)) / n
@@ -221,7 +340,7 @@ def main(argv=None):
             bank.kernels(k * 0.125)
     t_bank = time.perf_counter() - t0
     print(f"best focus {bf:+.3f} D, accommodation {a:.3f} D ({t_focus:.2f} s); PSF bank: "
-          f"{len(bank.cache)} slices × 31 wavelengths → 3 channels in {t_bank:.1f} s "
+          f"{len(bank.sizes)} slices × 31 wavelengths → 3 channels in {t_bank:.1f} s "
           f"(sizes {min(bank.sizes.values())}–{max(bank.sizes.values())} px)")
 
     def ours():
