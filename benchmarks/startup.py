@@ -14,7 +14,9 @@ is reported as the median of its rounds and as the difference against the bare b
 - ``vrr eye FILE --pupil-mm 6 --json`` (its best focus included): ≤ 0.5 s above it.
 
 Also timed: ``import vrr.methods.slices`` (what ``vrr.simulate`` loads) and a tiny render, and
-which heavy packages each case imported (colour-science, matplotlib, scipy.optimize).
+which heavy packages each case imported (colour-science, matplotlib, scipy.optimize). On a
+machine shared with other work every process slows alike: the ratio to the baseline is the
+figure that carries over; the load average is printed with it.
 """
 
 from __future__ import annotations
@@ -77,14 +79,14 @@ def main():
     print(f"{os.cpu_count()} cores, load average {load:.2f} at the end; median of "
           f"{args.repeats} alternating rounds, whole processes\n")
     base = statistics.median(times["bare: import numpy, scipy.fft"])
-    print("| case | median s | above the baseline s | goal | heavy imports |")
-    print("|---|---|---|---|---|")
+    print("| case | median s | / baseline | above the baseline s | goal | heavy imports |")
+    print("|---|---|---|---|---|---|")
     for name, (argv, goal) in CASES.items():
         med = statistics.median(times[name])
         extra = med - base
         verdict = "" if goal is None else f"≤ {goal:g}: " + ("met" if extra <= goal else "NOT met")
         heavy = ", ".join(heavy_imports(argv, env)) or "none"
-        print(f"| {name} | {med:.3f} | {extra:+.3f} | {verdict} | {heavy} |")
+        print(f"| {name} | {med:.3f} | {med / base:.2f} | {extra:+.3f} | {verdict} | {heavy} |")
 
 
 if __name__ == "__main__":

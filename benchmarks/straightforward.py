@@ -18,6 +18,7 @@ import argparse
 import math
 
 import numpy as np
+import OpenImageIO as oiio
 import scipy.fft as sfft
 
 import vrr
@@ -78,7 +79,14 @@ def main():
             alpha = alphas[wavelengths[ch]]
             colour = blur(rgb[..., ch] * mask, spectrum, shape, r)
             out[..., ch] = out[..., ch] * (1 - alpha) + colour
-    vrr.write_image(args.out, np.clip(out, 0, None), force=True)
+    # written as a user would, with OpenImageIO's defaults (vrr.write_image picks a faster zlib
+    # level): 8-bit sRGB
+    counts = np.rint(np.clip(color.encode(out, "srgb"), 0, 1) * 255).astype(np.uint8)
+    spec = oiio.ImageSpec(w, h, channels, oiio.TypeUInt8)
+    spec.attribute("oiio:ColorSpace", "sRGB")
+    writer = oiio.ImageOutput.create(args.out)
+    if not (writer.open(args.out, spec) and writer.write_image(counts) and writer.close()):
+        raise SystemExit(f"{args.out}: {oiio.geterror()}")
 
 
 if __name__ == "__main__":

@@ -57,7 +57,16 @@ _INTEGER_BASETYPES = {oiio.UINT8: 255, oiio.UINT16: 65535, oiio.UINT32: 2**32 - 
 _COLORSPACE_TAG = {"srgb": "sRGB", "linear": "Linear"}
 
 
+#: Colour-space names whose encoding is fixed, as OpenImageIO writes them: recognised without
+#: asking OpenImageIO, whose first equivalence query loads its colour configuration (0.3 s).
+_KNOWN_COLORSPACES = {"srgb": "srgb", "srgb_rec709_scene": "srgb", "linear": "linear",
+                      "lin_srgb": "linear", "lin_rec709_scene": "linear"}
+
+
 def _same_colorspace(a: str, b: str) -> bool:
+    known = _KNOWN_COLORSPACES.get(a.lower()), _KNOWN_COLORSPACES.get(b.lower())
+    if None not in known:
+        return known[0] == known[1]
     try:
         return bool(oiio.equivalent_colorspace(a, b))
     except AttributeError:  # older bindings
@@ -301,6 +310,10 @@ def _write_oiio(path: Path, data: np.ndarray, names, channel_types, attributes: 
                             "check the disk has room")
 
 
+#: zlib level of PNG outputs (0–9; libpng's default is 6): a render's output is written once,
+#: and at level 6 writing a 2-megapixel PNG took a third of a 1400 × 1400 ``vrr simulate``.
+PNG_COMPRESSION_LEVEL = 1
+
 #: Pixels × channels per band of the encoding for output: the temporaries of a 24-megapixel
 #: frame stay a few MiB instead of several copies of it (``--max-memory-gb`` holds).
 BAND_VALUES = 2**20
@@ -403,6 +416,8 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
                                 else (255, oiio.TypeUInt8, np.uint8))
         if kind == "jpeg":
             attrs["Compression"] = "jpeg:95"
+        if kind == "png":  # zlib level 1: a third of level 6's time (2 MP: 1.7 against 5.2 s)
+            attrs["png:compressionLevel"] = PNG_COMPRESSION_LEVEL  # for a fifth more bytes
         stored = _stored(data, colour_idx, enc, dtype, maxval)
         channel_types = [ctype] * nchannels
     attrs.update(attributes or {})
