@@ -190,18 +190,19 @@ def _time_jobs(jobs, workers, threads):
 
 
 def _peak_rss(argv, env):
-    """(seconds, peak RSS in bytes) of one whole process (``os.wait4``'s resource usage)."""
+    """(seconds, peak RSS in bytes) of one whole process, the peak from GNU time's ``%M``
+    (a small process of its own forks the command: the resource usage of a child forked from
+    this benchmark would count this process's memory at the fork)."""
     import subprocess
 
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run(["/usr/bin/time", "-f", "vrr-peak-kb %M", *argv], env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     seconds = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"{' '.join(map(str, argv))} failed:\n{err}")
-    return seconds, usage.ru_maxrss * 1024
+    lines = proc.stderr.strip().splitlines()
+    if proc.returncode != 0 or not lines or not lines[-1].startswith("vrr-peak-kb"):
+        raise SystemExit(f"{' '.join(map(str, argv))} failed:\n{proc.stderr}")
+    return seconds, int(lines[-1].split()[1]) * 1024
 
 
 def whole_process(args):
