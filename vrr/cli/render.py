@@ -215,10 +215,6 @@ def _cmd_compare(args):
 
     pyplot()  # a real matplotlib, or the line that says what to install, before any rendering
 
-    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
-              else available_memory_bytes() // 2)
-    if not str(args.scene).startswith("demo:"):
-        _check_scene_fits(args.scene, budget)
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
