@@ -100,6 +100,8 @@ def test_the_key_changes_with_every_input_and_not_with_the_accommodation(monkeyp
         "sce": _bank(sce=True),
         "precision": _bank(precision="double"),
     }
+    variants["aliasing"] = _bank()
+    variants["aliasing"].bank.aliasing = "bounded"  # KernelBanks use 'kernel' (psf.py)
     keys = {name: identity_key(bank_identity(b)) for name, b in variants.items()}
     assert base not in keys.values() and len(set(keys.values())) == len(keys)
     monkeypatch.setattr(bank_cache, "code_digest", lambda: "other code")

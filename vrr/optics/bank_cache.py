@@ -2,9 +2,9 @@
 
 A :class:`~vrr.optics.psf.KernelBank`'s kernels depend on the eye's coefficients at each
 wavelength (chromatic defocus and tilt included), the pupil (mm), the pixel pitch (arcmin), the
-wavelengths (nm) and their channel weights, Stiles–Crawford, the precision, and the code that
-computes them — not on the accommodation, the scene or the memory budget (a slice's kernel is
-that of its defocus ΔD, D). :func:`bank_identity` lists all of it; its SHA-256 names the entry.
+wavelengths (nm) and their channel weights, Stiles–Crawford, the PSFs' view, pixel integration
+and aliasing rule, the precision, and the code that computes them — not on the accommodation,
+the scene or the memory budget (a slice's kernel is that of its defocus ΔD, D). :func:`bank_identity` lists all of it; its SHA-256 names the entry.
 
 A :class:`BankStore` is a folder of entries (``<key>.npz``: the identity, the kernels per slice
 ΔD, a SHA-256 checksum of them), written atomically (:func:`vrr.files.atomic_write`) and bounded
@@ -75,6 +75,7 @@ def bank_identity(bank) -> dict:
         "sce_rho": [None if r is None else float(r) for r in b.sce_rho],
         "view": b.view,
         "integrate": bool(b.integrate),
+        "aliasing": b.aliasing,
         "precision": b.precision,
     }
 
