@@ -156,13 +156,14 @@ figure(r, FIGURES / "motorcycle.png", title="Motorcycle, keratoconus-like eye, 4
     ("md", """## Light fields: the survey's second family
 
 A light field holds the rays that one RGB-D image lacks: what lies behind an occluder's blurred
-edge. The scene below (a red bar at 0.6 m in front of a textured plane at 2.5 m) becomes a
-light field of 7 × 7 exact views, 6 mm apart, with zero disparity at 1.2 m
+edge. The scene below (a red bar at 0.6 m in front of a textured plane at 2.5 m) becomes a light
+field of 7 × 7 exact views, 6 mm apart, with zero disparity at 1.2 m
 (`vrr.lightfield_from_layers`): the bar moves 1.8 px between neighbouring views, the plane 1 px,
-so plain interpolation between views shows ghosts. The same light field is then refocused after capture (Isaksen et
-al.'s reparameterised light field), looked at from new positions (Levoy–Hanrahan, the
-lumigraph), and looked through by a measured eye."""),
+so plain interpolation between views shows ghosts. The same light field is then refocused after
+capture (Isaksen et al.'s reparameterised light field), looked at from new positions
+(Levoy–Hanrahan, the lumigraph), and looked through by a measured eye."""),
     ("code", """import numpy as np
+
 from vrr.lightfield.synthetic import layered_lens_image, layered_view
 from vrr.methods.compare import edge_band, errors, pyplot
 from vrr.methods.reference import render_reference
@@ -179,7 +180,7 @@ print(lf.describe())
 
 def show(images, titles, path, suptitle):
     fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 2.9))
-    for ax, img, title in zip(np.atleast_1d(axes), images, titles):
+    for ax, img, title in zip(np.atleast_1d(axes), images, titles, strict=True):
         ax.imshow(np.clip(img, 0, 1) ** (1 / 2.2))
         ax.set_title(title, fontsize=8)
         ax.axis("off")
@@ -209,7 +210,8 @@ apertures = {a: vrr.refocus(lf, focus_m=2.5, aperture_mm=a) if a else lf.centre_
 show(list(apertures.values()), [f"aperture {a:g} mm" for a in apertures],
      FIGURES / "lightfield_aperture.png", "Aperture sweep, focused at 2.5 m")
 for k, (_, db, plain_db) in sweep.items():
-    print(f"{k}: {db:.1f} dB against the exact thin lens (plain shift-and-add {plain_db:.1f} dB)")"""),
+    print(f"{k}: {db:.1f} dB against the exact thin lens "
+          f"(plain shift-and-add {plain_db:.1f} dB)")"""),
     ("md", """### New views, with and without depth
 
 A camera 3 mm left of and 2 mm above the centre view, between the data cameras: bilinear

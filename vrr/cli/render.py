@@ -60,6 +60,26 @@ def check_render_options(args):
     _check_render_options(args)
 
 
+#: Bytes per pixel that loading a scene holds at its peak: linear float32 RGB (decoded in place),
+#: the depth map read and filled (float32, float64 on the way) and its mask; measured 0.73 GB
+#: for a 24-megapixel PNG with a .npy depth map, read and written (about 30 bytes a pixel).
+LOAD_BYTES_PER_PX = 32
+
+
+def _check_scene_fits(scene_path, budget: int) -> None:
+    """Refuse, from the image's header and before its pixels are read, a scene that cannot even
+    be loaded within the memory budget (bytes)."""
+    from vrr.scenes.io import image_shape
+
+    height, width, _ = image_shape(scene_path)
+    need = LOAD_BYTES_PER_PX * height * width
+    if need > budget:
+        raise VrrInputError(
+            f"--max-memory-gb: loading this {width}×{height} scene ({scene_path}) needs about "
+            f"{size(need)}, over the budget of {size(budget)}; raise --max-memory-gb or use a "
+            "smaller image")
+
+
 def _cmd_simulate(args):
     from vrr.files import check_output
 
@@ -81,12 +101,14 @@ def _cmd_simulate(args):
     from vrr.scenes.io import write_image
     from vrr.scenes.scene import load_scene
 
+    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
+              else available_memory_bytes() // 2)
+    if not str(args.scene).startswith("demo:"):
+        _check_scene_fits(args.scene, budget)
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
     optics = simulation_optics(args)
-    budget = (int(args.max_memory_gb * 2**30) if args.max_memory_gb is not None
-              else available_memory_bytes() // 2)
     # Measured peak of an untiled render: 6.3–7.8× the float32 RGB frame (README, "Memory").
     per_px = 10 * scene.rgb.itemsize * scene.rgb.shape[2]  # with a margin
     resident = scene.rgb.nbytes * 2 + scene.depth_m.size * 12  # scene, output, defocus map
@@ -105,10 +127,24 @@ def _cmd_simulate(args):
     progress = None if args.quiet else Progress(f"vrr simulate ({args.method})")
     step_d = _DEFAULT_STEP_D if args.step_d is None else args.step_d
     if args.method == "slices" and args.optics == "eye":
+        stored = None
+        if not args.no_cache:  # kernels kept on disk from earlier runs (vrr.optics.bank_cache)
+            from vrr.optics.bank_cache import BankStore, StoredKernelBank
+
+            channels = scene.rgb.shape[2]
+            stored = StoredKernelBank(optics.kernel_bank(scene.pixel_pitch_rad,
+                                                         channels=channels), BankStore())
+            optics.use_kernel_bank(stored, pixel_pitch_rad=scene.pixel_pitch_rad,
+                                   channels=channels)
         image = simulate(scene, optics, step_d=step_d, max_memory_bytes=budget - frame,
                          explain=explain, tile_px=tile, quality=args.quality,
                          wavelengths_per_channel=optics.wavelengths_per_channel,
                          progress=progress)
+        if stored is not None:
+            stored.save()
+            if explain is not None:
+                for line in [stored.describe(), *stored.store.notes]:
+                    explain(line)
     else:
         from vrr.methods import render
 
@@ -158,6 +194,9 @@ def add_simulate(sub):
     g.add_argument("--explain", action="store_true",
                    help="print the plan: eye state, slices used and skipped, PSF sizes")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--no-cache", action="store_true",
+                   help="neither read nor write the kernel cache (the user's cache folder, or "
+                        "$VRR_CACHE_DIR): compute every kernel")
     p.add_argument("--out", required=True, metavar="OUT",
                    help="output image: .exr (linear) or .png/.jpg/.tif (display-encoded)")
     p.add_argument("--force", action="store_true", help="replace an existing output")

@@ -551,9 +551,12 @@ def load_scene(spec, *, depth=None, depth_scale_m: float | None = None, disparit
 
     pixels, names, meta = read_image(path)
     colour_idx, colour_layer = _pick_colour(names, path)
-    raw = pixels[..., colour_idx]
+    # the file's own array when it holds only the colour channels: no copy of a large frame
+    raw = pixels if colour_idx == list(range(pixels.shape[2])) else pixels[..., colour_idx]
     check_colour(raw, str(path))
-    rgb = color.decode(raw, meta["encoding"])
+    # decoded in its own memory: `raw` is not used again (a depth channel is read from
+    # `pixels`, which then has more channels than `raw` and is not `raw`)
+    rgb = color.decode(raw, meta["encoding"], in_place=True)
     height, width = raw.shape[:2]
     file_fovs = [(_file_fov(meta["attributes"], path), path)]
 
@@ -613,12 +616,21 @@ def demo_scene(name: str) -> Scene:
                             f"{', '.join('demo:' + n for n in DEMO_SCENES)}")
     from skimage import data
 
+    image, disparity = (Path(data.data_dir) / f for f in ("motorcycle_left.png",
+                                                             "motorcycle_disp.npz"))
     try:
-        left, _right, disp = data.stereo_motorcycle()
+        if image.is_file() and disparity.is_file():
+            # read directly: skimage.io scans its plugins on import (0.5 s) for the same pixels
+            left, _, _ = read_image(image)
+            with np.load(disparity) as z:
+                disp = z["arr_0"]
+        else:
+            left, _right, disp = data.stereo_motorcycle()
+            left = np.asarray(left, dtype=np.float32) / 255.0
     except Exception as exc:  # the data may need fetching (pooch)
         raise VrrInputError(f"demo:{name}: scikit-image could not provide the Motorcycle data "
                             f"({exc}); install scikit-image's data or load a scene file") from exc
-    rgb = color.decode(np.asarray(left, dtype=np.float32) / 255.0, "srgb")
+    rgb = color.decode(left, "srgb")
     cal = MOTORCYCLE_CALIBRATION
     depth_raw = disparity_to_depth_m(disp, baseline_mm=cal["baseline_mm"],
                                      focal_px=cal["focal_px"], doffs_px=cal["doffs_px"])
