@@ -234,3 +234,19 @@ def test_integer_counts_of_16bit_png(tmp_path):
     np.testing.assert_array_equal(raw[0, :, 0], [0, 1, 1000, 65535])
     scaled, _, _ = vio.read_image(tmp_path / "d16.png")
     np.testing.assert_allclose(scaled[0, :, 0], [0, 1 / 65535, 1000 / 65535, 1], rtol=1e-6, atol=0)
+
+
+@pytest.mark.parametrize("suffix", [".exr", ".png"])
+def test_an_unaligned_array_is_written(tmp_path, suffix):
+    # what a Dask worker's image looks like after deserialisation: float32 at an odd address
+    # inside a byte buffer (vrr cohort wrote none of its EXRs before this was handled)
+    want = np.random.default_rng(0).uniform(0, 1, (20, 28, 3)).astype(np.float32)
+    raw = np.zeros(want.nbytes + 1, np.uint8)
+    raw[1:] = want.view(np.uint8).ravel()
+    unaligned = raw[1:].view(np.float32).reshape(want.shape)
+    assert not unaligned.flags.aligned
+    vio.write_image(tmp_path / f"a{suffix}", unaligned)
+    got, _, _ = vio.read_image(tmp_path / f"a{suffix}")
+    if suffix == ".png":  # stored as sRGB levels, read back as they are stored
+        want = color.encode(want, "srgb")
+    np.testing.assert_allclose(got, want, rtol=0, atol=0 if suffix == ".exr" else 0.5 / 255 + 1e-6)

@@ -301,7 +301,9 @@ def _write_oiio(path: Path, data: np.ndarray, names, channel_types, attributes: 
     if not out.open(str(path), spec):
         raise VrrInputError(f"{path}: cannot open for writing ({_one_line(out.geterror())}); "
                             "check the folder is writable")
-    ok = out.write_image(np.ascontiguousarray(data))
+    # aligned too: an array deserialised from a message (a Dask worker's image) can sit at an
+    # odd address in its byte buffer, which OpenImageIO refuses as "buffer is wrong size"
+    ok = out.write_image(np.require(data, requirements=("C_CONTIGUOUS", "ALIGNED")))
     err = out.geterror() if not ok else ""
     if not out.close() and ok:
         ok, err = False, out.geterror()
