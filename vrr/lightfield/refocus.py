@@ -15,7 +15,6 @@ continuous-aperture thin lens. The measured gains are in docs/lightfield.md.
 from __future__ import annotations
 
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -218,34 +217,42 @@ def _surface_shift_and_add(lf, d_focus, weights):
 
 class Refocuser:
     """The fast refocus path: a light field prepared once, then a new focus or aperture by
-    separable shift-and-add (the same result as :func:`shift_and_add`).
+    separable shift-and-add, the same result as :func:`shift_and_add` (to float32 rounding:
+    2·10⁻⁶ tested).
 
-    Preparing pads every view by edge replication along x. A refocus then shifts each view
-    along x only, by whole-pixel slicing of the padded copy and one linear blend, accumulating
-    the views of one grid row; each row's sum is shifted along y once. Rows of the grid run on
-    ``threads`` threads (NumPy releases the GIL in its loops).
+    Preparing pads every view by edge replication on all four sides (memory: the views again,
+    plus the padding). A refocus splits each view's shift into whole pixels (a slice of the
+    padded copy, no copying) and a fraction, and works through the frame in strips of rows
+    small enough to stay in the CPU's cache: per grid row, the views' slices are summed with
+    their x fractions and weights folded in (two scaled adds into one float32 accumulator,
+    in place), and the row's sum is blended along y once. Strips run on ``threads`` threads
+    (NumPy releases the GIL in its loops). The measured times are in docs/lightfield.md.
 
     Parameters
     ----------
     lightfield : LightField
     pad_px : int
-        Largest x shift the padding holds, px; a refocus that needs more pads again.
+        Largest shift the padding holds, px; a refocus that needs more pads again.
     threads : int, optional
-        Default: the CPU count, at most 8.
+        Default: 1 (on a shared 2-core machine a second thread measured no faster).
+    strip_px : int
+        Rows per strip (32: about 0.4 MB of accumulators per thread for 512 px RGB).
     """
 
-    def __init__(self, lightfield: LightField, *, pad_px: int = 16, threads: int | None = None):
+    def __init__(self, lightfield: LightField, *, pad_px: int = 16, threads: int | None = None,
+                 strip_px: int = 32):
         if not isinstance(lightfield, LightField):
             raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
                                 f"{type(lightfield).__name__}")
         self.lightfield = lightfield
-        self.threads = max(1, min(8, os.cpu_count() or 1)) if threads is None else int(threads)
+        self.threads = 1 if threads is None else max(1, int(threads))
+        self.strip = max(1, int(strip_px))
         self._pad(int(pad_px))
 
     def _pad(self, pad: int) -> None:
         self.pad = pad
-        self.padded = np.pad(self.lightfield.views, ((0, 0), (0, 0), (0, 0), (pad, pad), (0, 0)),
-                             mode="edge")
+        self.padded = np.pad(self.lightfield.views,
+                             ((0, 0), (0, 0), (pad, pad), (pad, pad), (0, 0)), mode="edge")
 
     def refocus(self, *, focus_m: float, aperture_mm: float, aperture: str = "disc"
                 ) -> np.ndarray:
@@ -258,37 +265,58 @@ class Refocuser:
         need = int(math.ceil(max(r0, c0) * abs(d))) + 2
         if need > self.pad:
             self._pad(need)
-        rows = [r for r in range(lf.rows) if weights[r].any()]
-        groups = [rows[i::self.threads] for i in range(min(self.threads, len(rows)))]
-
-        def work(group):
-            h, w, ch = lf.height, lf.width, lf.channels
-            out = np.zeros((h, w, ch), np.float32)
-            acc = np.empty((h, w, ch), np.float32)
-            tmp = np.empty((h, w, ch), np.float32)
-            for r in group:
-                acc[:] = 0
-                for c in range(lf.cols):
-                    wk = weights[r, c]
-                    if wk <= 0:
-                        continue
-                    start = self.pad - (c - c0) * d  # out(u) = view(u − dx), dx = (c − c0)·d
+        p = self.pad
+        plan = []  # per grid row: its y slice start and fraction, and its views
+        for r in range(lf.rows):
+            row = []
+            for c in range(lf.cols):
+                wk = float(weights[r, c])
+                if wk > 0:
+                    start = p - (c - c0) * d  # out(u) = view(u − dx), dx = (c − c0)·d
                     i = int(math.floor(start))
                     f = start - i
-                    src = self.padded[r, c]
-                    np.multiply(src[:, i:i + w], np.float32(wk * (1 - f)), out=tmp)
-                    acc += tmp
-                    if f > 0:
-                        np.multiply(src[:, i + 1:i + 1 + w], np.float32(wk * f), out=tmp)
-                        acc += tmp
-                out += translate(acc, 0.0, (r - r0) * d)
-            return out
+                    row.append((self.padded[r, c], i, np.float32(wk * (1 - f)),
+                                np.float32(wk * f)))
+            if row:
+                start = p - (r - r0) * d
+                j = int(math.floor(start))
+                plan.append((row, j, np.float32(start - j)))
+        h, w, ch = lf.height, lf.width, lf.channels
+        out = np.empty((h, w, ch), np.float32)
 
-        if len(groups) == 1:
-            return work(groups[0])
-        with ThreadPoolExecutor(len(groups)) as pool:
-            parts = list(pool.map(work, groups))
-        return np.sum(parts, axis=0, dtype=np.float32)
+        def strip(k):
+            y0 = k * self.strip
+            y1 = min(h, y0 + self.strip)
+            m = y1 - y0
+            acc = np.empty((m + 1, w, ch), np.float32)  # a grid row's sum, one row more for y
+            tmp = np.empty((m + 1, w, ch), np.float32)
+            dest = out[y0:y1]
+            dest[:] = 0
+            for row, j, g in plan:
+                acc[:] = 0
+                for src, i, w0, w1 in row:
+                    block = src[j + y0:j + y1 + 1]  # whole-pixel shifts: slices, no copies
+                    np.multiply(block[:, i:i + w], w0, out=tmp)
+                    acc += tmp
+                    if w1:
+                        np.multiply(block[:, i + 1:i + 1 + w], w1, out=tmp)
+                        acc += tmp
+                if g:
+                    np.multiply(acc[:m], np.float32(1) - g, out=tmp[:m])
+                    dest += tmp[:m]
+                    np.multiply(acc[1:], g, out=tmp[:m])
+                    dest += tmp[:m]
+                else:
+                    dest += acc[:m]
+
+        strips = range((h + self.strip - 1) // self.strip)
+        if self.threads == 1 or len(strips) == 1:
+            for k in strips:
+                strip(k)
+        else:
+            with ThreadPoolExecutor(min(self.threads, len(strips))) as pool:
+                list(pool.map(strip, strips))
+        return out
 
 
 __all__ = ["refocus", "shift_and_add", "Refocuser", "aperture_views", "METHODS", "MAX_FILL"]
