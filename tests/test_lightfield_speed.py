@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 import vrr
+from vrr.lightfield.depth import forward_warp_disparity
 from vrr.lightfield.refocus import Refocuser, shift_and_add
+from vrr.lightfield.resample import sample
+from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX, LumigraphViewer, levoy_view, lumigraph_view
 from vrr.scenes.layers import bar, layered_scene, plane, texture
 
 H, W = 30, 44
@@ -42,3 +45,68 @@ def test_refocuser_whole_pixel_shifts_are_exact_copies():
     assert lf.disparity_px(1.0) == pytest.approx(1.0)
     one = Refocuser(lf).refocus(focus_m=1.0, aperture_mm=1.0)
     np.testing.assert_array_equal(one, lf.centre_view)
+
+
+def _plain_lumigraph(lf, x_mm, y_mm, k=4):
+    """The lumigraph as first written: every candidate view warped and sampled over the whole
+    frame by vrr.lightfield.resample.sample (the reference for the prepared viewer)."""
+    disparity = lf.disparity_px(lf.depth_m).astype(np.float32)
+    sx, sy = x_mm / lf.baseline_mm, y_mm / lf.baseline_mm
+    target = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
+    h, w = lf.height, lf.width
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    pos = lf.positions_mm() / lf.baseline_mm
+    order = sorted((float(np.hypot(pos[r, c, 0] - sx, pos[r, c, 1] - sy)), r, c)
+                   for r in range(lf.rows) for c in range(lf.cols))[:4 * k + 4]
+    visible, where = [], []
+    for _, r, c in order:  # nearest first, until every pixel has k + 1 visible views
+        u = cols + (sx - pos[r, c, 0]) * target
+        v = rows - (sy - pos[r, c, 1]) * target
+        where.append((u, v))
+        own = forward_warp_disparity(disparity, steps_x=pos[r, c, 0], steps_y=pos[r, c, 1])
+        seen = sample(own[..., None], u, v)[..., 0]
+        inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
+        visible.append((seen <= target + OCCLUSION_TOLERANCE_PX) & inside)
+        if np.sum(visible, axis=0).min() > k:
+            break
+    order = order[:len(visible)]
+    visible = np.array(visible)
+    dist = np.array([d for d, _, _ in order], np.float32)
+    rank = np.cumsum(visible, axis=0)
+    beyond = np.where((rank == k + 1) & visible, dist[:, None, None], np.inf).min(axis=0)
+    beyond = np.where(np.isfinite(beyond), beyond, dist[-1] + 1.0).astype(np.float32)
+    out = np.zeros((h, w, lf.channels), np.float32)
+    total = np.zeros((h, w), np.float32)
+    for i, (d, r, c) in enumerate(order):
+        wk = np.where(visible[i] & (d < beyond), np.maximum(0, 1 - d / beyond) / (d + 1e-3), 0)
+        out += wk[..., None].astype(np.float32) * sample(lf.views[r, c], *where[i])
+        total += wk.astype(np.float32)
+    none = total <= 0
+    out[none] = sample(lf.views[order[0][1], order[0][2]], *where[0])[none]
+    total[none] = 1.0
+    return out / total[..., None]
+
+
+def test_prepared_lumigraph_equals_plain_per_view_sampling():
+    """One viewer for several positions (its per-view maps reused, pixels that have their views
+    left out of farther ones) gives the plain whole-frame computation's images, to 1e-6, and
+    lumigraph_view's exactly; content moves 3 px per view step against the far plane, so views
+    are occluded and disoccluded near the bar."""
+    lf = _lf(baseline_mm=30.0)
+    viewer = LumigraphViewer(lf)
+    for x, y in [(15.0, 15.0), (-37.0, 12.0), (60.0, -60.0), (15.0, 15.0), (0.0, 0.0)]:
+        got = viewer.view(x_mm=x, y_mm=y)
+        np.testing.assert_allclose(got, _plain_lumigraph(lf, x, y), atol=1e-6, rtol=0)
+        np.testing.assert_array_equal(got, lumigraph_view(lf, x_mm=x, y_mm=y))
+    assert len(viewer.own_maps) > 4
+
+
+def test_levoy_on_the_camera_plane_is_the_weighted_sum_of_its_views():
+    """On the camera plane (z = 0) every pixel's rays share one (s, t): Levoy–Hanrahan without
+    the prefilter is the four nearest views blended by bilinear weights."""
+    lf = _lf()
+    x, y = 7.0, -3.0  # 0.35 and −0.15 view steps
+    want = (0.65 * 0.85 * lf.views[2, 2] + 0.35 * 0.85 * lf.views[2, 3]
+            + 0.65 * 0.15 * lf.views[3, 2] + 0.35 * 0.15 * lf.views[3, 3])
+    np.testing.assert_allclose(levoy_view(lf, x_mm=x, y_mm=y, prefilter=False), want,
+                               atol=1e-6)

@@ -72,6 +72,7 @@ _API = {
     "Refocuser": "vrr.lightfield.refocus",
     "levoy_view": "vrr.lightfield.views",
     "lumigraph_view": "vrr.lightfield.views",
+    "LumigraphViewer": "vrr.lightfield.views",
     "bilinear_view": "vrr.lightfield.views",
     "estimate_depth": "vrr.lightfield.depth",
     "see_through": "vrr.lightfield.eye",

@@ -124,8 +124,20 @@ def levoy_view(lightfield: LightField, *, x_mm: float, y_mm: float, z_mm: float 
 
         source = box_blur(box_blur(source, footprint, 2), footprint, 3)
     out = np.zeros((h, w, lf.channels), np.float32)
+    if z == 0:  # on the camera plane every ray crosses it at (x, y): one weight per view
+        gxs, gys = float(gx.flat[0]), float(gy.flat[0])
+        total = np.float32(0)
+        for r in range(lf.rows):
+            wr = weight(r - gys)
+            if not wr:
+                continue
+            for c in range(lf.cols):
+                wk = np.float32(weight(c - gxs) * wr)
+                if wk:
+                    out += wk * source[r, c]
+                    total += wk
+        return out / np.maximum(total, 1e-12)
     total = np.zeros((h, w, 1), np.float32)
-    scalar = z == 0
     for r in range(lf.rows):
         wr = weight(r - gy)
         if not np.any(wr):
@@ -134,7 +146,7 @@ def levoy_view(lightfield: LightField, *, x_mm: float, y_mm: float, z_mm: float 
             wk = (weight(c - gx) * wr).astype(np.float32)
             if not np.any(wk):
                 continue
-            img = source[r, c] if scalar and rho == 1.0 else sample(source[r, c], u, v)
+            img = sample(source[r, c], u, v)
             out += wk[..., None] * img
             total += wk[..., None]
     return out / np.maximum(total, 1e-12)
@@ -150,7 +162,8 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
     :data:`OCCLUSION_TOLERANCE_PX` sees an occluder and gets weight 0; the others are weighted
     as in the unstructured lumigraph (Buehler et al. 2001): the ``neighbours`` nearest visible
     views, w = (1 − dist/dist_{k+1})/dist (normalised), so a view at the desired position
-    reproduces itself.
+    reproduces itself. For several views of one light field, :class:`LumigraphViewer` keeps
+    what does not change between them (the same images).
 
     Parameters
     ----------
@@ -169,59 +182,138 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
     -------
     ndarray, float32, (H, W, C)
     """
-    lf = lightfield
-    x, y, sx, sy = _check(lf, x_mm, y_mm)
-    k = check_count(neighbours, "neighbours")
-    disparity, source = centre_disparity(lf, depth_m)
-    if explain is not None:
-        explain(f"lumigraph at ({x:g}, {y:g}) mm from the {k} nearest visible views; depth: "
-                f"{source}")
-    target = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
-    h, w = lf.height, lf.width
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    pos = lf.positions_mm() / lf.baseline_mm  # view positions in steps
-    order = sorted((float(np.hypot(pos[r, c, 0] - sx, pos[r, c, 1] - sy)), r, c)
-                    for r in range(lf.rows) for c in range(lf.cols))
-    order = order[:max(k + 1, min(len(order), 4 * k + 4))]  # farther views are never needed
-    visible, where = [], []
-    count = np.zeros((h, w), np.int32)
-    for _, r, c in order:  # nearest first, until every pixel has k + 1 visible views
-        ox, oy = sx - pos[r, c, 0], sy - pos[r, c, 1]
-        u = cols + ox * target  # the desired point in view (r, c)
-        v = rows - oy * target
-        where.append((u, v))
-        own = forward_warp_disparity(disparity, steps_x=pos[r, c, 0], steps_y=pos[r, c, 1])
-        seen = sample(own[..., None], u, v)[..., 0]
-        inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
-        visible.append((seen <= target + OCCLUSION_TOLERANCE_PX) & inside)
-        count += visible[-1]
-        if count.min() > k:
-            break
-    order = order[:len(visible)]
-    visible = np.array(visible)
-    dist = np.array([d for d, _, _ in order], np.float32)
-    # per pixel, the distance of the (k+1)-th nearest visible view (or beyond the last)
-    rank = np.cumsum(visible, axis=0)
-    beyond = np.where((rank == k + 1) & visible, dist[:, None, None], np.inf).min(axis=0)
-    beyond = np.where(np.isfinite(beyond), beyond, dist[-1] + 1.0).astype(np.float32)
-    eps = np.float32(1e-3)
-    out = np.zeros((h, w, lf.channels), np.float32)
-    total = np.zeros((h, w), np.float32)
-    for i, (d, r, c) in enumerate(order):
-        wk = np.where(visible[i] & (d < beyond), np.maximum(0, 1 - d / beyond) / (d + eps), 0)
-        wk = wk.astype(np.float32)
-        if not wk.any():
-            continue
-        u, v = where[i]
-        out += wk[..., None] * sample(lf.views[r, c], u, v)
-        total += wk
-    none = total <= 0
-    if none.any():  # no view sees the point: take the nearest one, occluded or not
-        _, r, c = order[0]
-        u, v = where[0]
-        out[none] = sample(lf.views[r, c], u, v)[none]
-        total[none] = 1.0
-    return out / total[..., None]
+    viewer = LumigraphViewer(lightfield, depth_m=depth_m, neighbours=neighbours)
+    return viewer.view(x_mm=x_mm, y_mm=y_mm, explain=explain)
 
 
-__all__ = ["bilinear_view", "levoy_view", "lumigraph_view", "OCCLUSION_TOLERANCE_PX"]
+class _Bilinear:
+    """Bilinear samples at points (u, v), px, edge pixels replicated, as
+    :func:`vrr.lightfield.resample.sample` gives them (in float32 arithmetic: to 1e-6), with the
+    taps found once for several images given as (H·W, C) or (H·W,) rows."""
+
+    def __init__(self, u, v, h, w):
+        u = np.clip(np.asarray(u, dtype=np.float32), 0, w - 1)
+        v = np.clip(np.asarray(v, dtype=np.float32), 0, h - 1)
+        u0 = np.minimum(np.floor(u), max(w - 2, 0))
+        v0 = np.minimum(np.floor(v), max(h - 2, 0))
+        self.fu, self.fv = u - u0, v - v0
+        self.i00 = v0.astype(np.intp) * w + u0.astype(np.intp)
+        self.du = 1 if w > 1 else 0
+        self.dv = w if h > 1 else 0
+
+    def __call__(self, flat):
+        fu, fv = self.fu, self.fv
+        if flat.ndim == 2:
+            fu, fv = fu[:, None], fv[:, None]
+        take = np.take
+        i = self.i00
+        top = take(flat, i, axis=0)
+        top += fu * (take(flat, i + self.du, axis=0) - top)
+        i = i + self.dv
+        bottom = take(flat, i, axis=0)
+        bottom += fu * (take(flat, i + self.du, axis=0) - bottom)
+        bottom -= top
+        bottom *= fv
+        top += bottom
+        return top
+
+
+class LumigraphViewer:
+    """The lumigraph of :func:`lumigraph_view`, prepared for many new views of one light field.
+
+    What does not change between views is kept: the centre view's disparity (given, the light
+    field's own, or estimated once), and each data view's own disparity map (forward-warped the
+    first time a view is needed; the occlusion test's cost). A new view then warps the disparity
+    once to its position and samples only the pixels that still need a visible view: once a pixel
+    has k + 1 visible views, farther views get weight 0 there. Samples are bilinear in float32
+    arithmetic: the images equal the plain per-view sampling to 1e-6 (tested). Memory: one
+    (H, W) float32 map per data view used.
+
+    Parameters
+    ----------
+    lightfield : LightField
+    depth_m : array_like (H, W), optional
+        The centre view's depth, metres (default as in :func:`lumigraph_view`).
+    neighbours : int
+        How many visible views blend into each pixel.
+    """
+
+    def __init__(self, lightfield: LightField, *, depth_m=None, neighbours: int = 4):
+        if not isinstance(lightfield, LightField):
+            raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
+                                f"{type(lightfield).__name__}")
+        self.lightfield = lightfield
+        self.neighbours = check_count(neighbours, "neighbours")
+        self.disparity, self.source = centre_disparity(lightfield, depth_m)
+        self.own_maps = {}  # (r, c) -> the view's own disparity, (H·W,) float32
+        h, w = lightfield.height, lightfield.width
+        self._flat = lightfield.views.reshape(lightfield.rows, lightfield.cols, h * w, -1)
+        cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        self._cols, self._rows = cols.ravel(), rows.ravel()
+
+    def own_disparity(self, r: int, c: int) -> np.ndarray:
+        """View (r, c)'s own disparity map, (H, W) float32 (the centre map forward-warped)."""
+        if (r, c) not in self.own_maps:
+            pos = self.lightfield.positions_mm()[r, c] / self.lightfield.baseline_mm
+            own = forward_warp_disparity(self.disparity, steps_x=pos[0], steps_y=pos[1])
+            self.own_maps[r, c] = own.ravel()
+        return self.own_maps[r, c].reshape(self.lightfield.height, self.lightfield.width)
+
+    def view(self, *, x_mm: float, y_mm: float, explain=None) -> np.ndarray:
+        """The new view at (x, y) mm on the camera plane: (H, W, C) float32."""
+        lf = self.lightfield
+        x, y, sx, sy = _check(lf, x_mm, y_mm)
+        k = self.neighbours
+        if explain is not None:
+            explain(f"lumigraph at ({x:g}, {y:g}) mm from the {k} nearest visible views; depth: "
+                    f"{self.source}")
+        h, w = lf.height, lf.width
+        target = forward_warp_disparity(self.disparity, steps_x=sx, steps_y=sy).ravel()
+        pos = lf.positions_mm() / lf.baseline_mm  # view positions in steps
+        order = sorted((float(np.hypot(pos[r, c, 0] - sx, pos[r, c, 1] - sy)), r, c)
+                       for r in range(lf.rows) for c in range(lf.cols))
+        order = order[:max(k + 1, min(len(order), 4 * k + 4))]  # farther views never needed
+        count = np.zeros(h * w, np.int32)
+        beyond = np.full(h * w, np.inf, np.float32)  # distance of each pixel's (k+1)-th view
+        steps = []  # per view used: its pixels still needing views, which see it, the taps
+        for d, r, c in order:  # nearest first, until every pixel has k + 1 visible views
+            full = count.max() <= k  # every pixel still needs views: slices, not index lists
+            active = slice(None) if full else np.flatnonzero(count <= k)
+            ox, oy = sx - pos[r, c, 0], sy - pos[r, c, 1]
+            t = target[active]
+            u = self._cols[active] + ox * t  # the desired point in view (r, c)
+            v = self._rows[active] - oy * t
+            taps = _Bilinear(u, v, h, w)
+            self.own_disparity(r, c)
+            seen = taps(self.own_maps[r, c])
+            inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
+            visible = (seen <= t + OCCLUSION_TOLERANCE_PX) & inside
+            count[active] += visible
+            now = visible & (count[active] == k + 1)
+            beyond[np.flatnonzero(now) if full else active[now]] = d
+            steps.append((d, r, c, active, visible, taps))
+            if count.min() > k:
+                break
+        beyond = np.where(np.isfinite(beyond), beyond,
+                          np.float32(steps[-1][0]) + np.float32(1.0))
+        eps = np.float32(1e-3)
+        out = np.zeros((h * w, lf.channels), np.float32)
+        total = np.zeros(h * w, np.float32)
+        for d, r, c, active, visible, taps in steps:
+            far = beyond[active]
+            wk = np.where(visible & (d < far), np.maximum(0, 1 - d / far) / (d + eps), 0)
+            wk = wk.astype(np.float32)
+            if not wk.any():
+                continue
+            out[active] += wk[..., None] * taps(self._flat[r, c])
+            total[active] += wk
+        none = np.flatnonzero(total <= 0)
+        if none.size:  # no view sees the point: take the nearest one, occluded or not
+            _, r, c, _, _, taps = steps[0]
+            out[none] = taps(self._flat[r, c])[none]
+            total[none] = 1.0
+        return (out / total[..., None]).reshape(h, w, lf.channels)
+
+
+__all__ = ["bilinear_view", "levoy_view", "lumigraph_view", "LumigraphViewer",
+           "OCCLUSION_TOLERANCE_PX"]
