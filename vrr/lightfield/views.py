@@ -189,7 +189,7 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
 class _Bilinear:
     """Bilinear samples at points (u, v), px, edge pixels replicated, as
     :func:`vrr.lightfield.resample.sample` gives them (in float32 arithmetic: to 1e-6), with the
-    taps found once for several images given as (H·W, C) or (H·W,) rows."""
+    taps found once for several images."""
 
     def __init__(self, u, v, h, w):
         u = np.clip(np.asarray(u, dtype=np.float32), 0, w - 1)
@@ -202,18 +202,16 @@ class _Bilinear:
         self.dv = w if h > 1 else 0
 
     def __call__(self, flat):
-        fu, fv = self.fu, self.fv
-        if flat.ndim == 2:
-            fu, fv = fu[:, None], fv[:, None]
-        take = np.take
-        i = self.i00
-        top = take(flat, i, axis=0)
-        top += fu * (take(flat, i + self.du, axis=0) - top)
+        """Samples of an image given as (H·W,) or (C, H·W) rows (channels first: the weights
+        then run along the long axis)."""
+        take, i = np.take, self.i00
+        top = take(flat, i, axis=-1)
+        top += self.fu * (take(flat, i + self.du, axis=-1) - top)
         i = i + self.dv
-        bottom = take(flat, i, axis=0)
-        bottom += fu * (take(flat, i + self.du, axis=0) - bottom)
+        bottom = take(flat, i, axis=-1)
+        bottom += self.fu * (take(flat, i + self.du, axis=-1) - bottom)
         bottom -= top
-        bottom *= fv
+        bottom *= self.fv
         top += bottom
         return top
 
@@ -247,7 +245,6 @@ class LumigraphViewer:
         self.disparity, self.source = centre_disparity(lightfield, depth_m)
         self.own_maps = {}  # (r, c) -> the view's own disparity, (H·W,) float32
         h, w = lightfield.height, lightfield.width
-        self._flat = lightfield.views.reshape(lightfield.rows, lightfield.cols, h * w, -1)
         cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
         self._cols, self._rows = cols.ravel(), rows.ravel()
 
@@ -297,7 +294,7 @@ class LumigraphViewer:
         beyond = np.where(np.isfinite(beyond), beyond,
                           np.float32(steps[-1][0]) + np.float32(1.0))
         eps = np.float32(1e-3)
-        out = np.zeros((h * w, lf.channels), np.float32)
+        out = np.zeros((lf.channels, h * w), np.float32)  # channels first, as sampled
         total = np.zeros(h * w, np.float32)
         for d, r, c, active, visible, taps in steps:
             far = beyond[active]
@@ -305,14 +302,20 @@ class LumigraphViewer:
             wk = wk.astype(np.float32)
             if not wk.any():
                 continue
-            out[active] += wk[..., None] * taps(self._flat[r, c])
+            out[:, active] += wk * taps(self.channels_first(r, c))
             total[active] += wk
         none = np.flatnonzero(total <= 0)
         if none.size:  # no view sees the point: take the nearest one, occluded or not
             _, r, c, _, _, taps = steps[0]
-            out[none] = taps(self._flat[r, c])[none]
+            out[:, none] = taps(self.channels_first(r, c))[:, none]
             total[none] = 1.0
-        return (out / total[..., None]).reshape(h, w, lf.channels)
+        out /= total
+        return np.ascontiguousarray(out.T).reshape(h, w, lf.channels)
+
+    def channels_first(self, r: int, c: int) -> np.ndarray:
+        """View (r, c) as (C, H·W) float32 rows."""
+        view = self.lightfield.views[r, c]
+        return np.ascontiguousarray(np.moveaxis(view, -1, 0)).reshape(view.shape[-1], -1)
 
 
 __all__ = ["bilinear_view", "levoy_view", "lumigraph_view", "LumigraphViewer",
