@@ -20,7 +20,8 @@ of exact views over the aperture (neighbouring samples ≤ 0.5 px apart).
 3. Depth (docs/lightfield.md): the plane sweep's disparity error on the same scene.
 4. Speed (§6): 9 × 9 views of 512 × 512 (RGB): a new focus or aperture after preparing
    (vrr.lightfield.refocus.Refocuser) against plain per-view shifting (vrr's own NumPy shift, and
-   scipy.ndimage.shift, order 1) in the same run; and the time of one new view.
+   scipy.ndimage.shift, order 1) in the same run, with the difference; one new view (the
+   lumigraph once, and prepared: vrr.lightfield.views.LumigraphViewer; Levoy–Hanrahan).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import vrr
 from vrr.lightfield.depth import estimate_disparity
 from vrr.lightfield.refocus import Refocuser, aperture_views, refocus, shift_and_add
 from vrr.lightfield.synthetic import layered_lens_image, layered_view
-from vrr.lightfield.views import bilinear_view, levoy_view, lumigraph_view
+from vrr.lightfield.views import LumigraphViewer, bilinear_view, levoy_view, lumigraph_view
 from vrr.scenes.layers import bar, layered_scene, occluder, plane, texture
 
 MARGIN = 6  # px left out at the frame's edges (edge replication is not the scene)
@@ -139,7 +140,125 @@ def timed(fn, repeats):
     return best
 
 
+class FourierSlice:
+    """Ng's Fourier slice photography (2005), a benchmark prototype for the full square aperture
+    (every view, equal weights): the 4-D spectrum prepared once (each view padded by edge
+    replication and 2-D FFT'd, then FFT'd over the grid zero-padded to P = 2×views per side, the
+    views pre-divided by the gridding kernel's transform: deapodization); a refocus with
+    disparity d px per view step is the 2-D slice (f_y·d, f_x·d) of that spectrum, interpolated
+    with a 4×4 Kaiser–Bessel kernel, and one inverse 2-D FFT per channel. It equals per-view
+    shifting by the Fourier shift theorem (band-limited) up to the gridding error."""
+
+    def __init__(self, views, *, taps=4, pad=8):
+        rows, cols, h, w, ch = views.shape
+        self.h, self.w, self.ch, self.pad, self.taps, self.n = h, w, ch, pad, taps, rows * cols
+        self.p = p = 2 * max(rows, cols)
+        self.beta = math.pi * math.sqrt((taps / 2) ** 2 * 1.5 ** 2 - 0.8)  # Beatty et al. 2005
+        phi = np.linspace(-taps / 2, taps / 2, 4001) / p
+        k = self.kernel(phi * p)
+        r0, c0 = rows // 2, cols // 2
+        khat = [np.array([np.trapezoid(k * np.cos(2 * np.pi * phi * j), phi) * p
+                          for j in np.arange(m) - m // 2]) for m in (rows, cols)]
+        self.hp, self.wp = h + 2 * pad, w + 2 * pad
+        self.wr = self.wp // 2 + 1
+        spectrum = np.zeros((p, p, self.hp, self.wr, ch), np.complex64)
+        for r in range(rows):
+            for c in range(cols):
+                v = np.pad(views[r, c], ((pad, pad), (pad, pad), (0, 0)), mode="edge")
+                spectrum[(r - r0) % p, (c - c0) % p] = (np.fft.rfft2(v, axes=(0, 1))
+                                                       / (khat[0][r] * khat[1][c]))
+        spectrum = np.fft.fft(np.fft.fft(spectrum, axis=0), axis=1)
+        # channels first, then frequency, then the grid: one frequency's taps lie together
+        self.spectrum = np.ascontiguousarray(np.transpose(spectrum, (4, 2, 3, 0, 1))
+                                             ).reshape(ch, -1)
+        self.fy = np.fft.fftfreq(self.hp)[:, None]
+        self.fx = np.fft.rfftfreq(self.wp)[None, :]
+
+    def kernel(self, x):
+        t = 1 - (2 * np.asarray(x) / self.taps) ** 2
+        return np.where(t > 0, np.i0(self.beta * np.sqrt(np.maximum(t, 0))), 0) / np.i0(self.beta)
+
+    def refocus(self, d):
+        p, taps = self.p, self.taps
+        pa = self.fy * d * p + 0 * self.fx  # the slice's grid position, per frequency
+        pb = self.fx * d * p + 0 * self.fy
+        ma = np.floor(pa).astype(np.intp) - taps // 2 + 1
+        mb = np.floor(pb).astype(np.intp) - taps // 2 + 1
+        base = ((np.arange(self.hp)[:, None] * self.wr + np.arange(self.wr)[None, :])
+                * (p * p)).ravel()
+        wb = [self.kernel(pb - (mb + j)).astype(np.float32).ravel() for j in range(taps)]
+        ib = [((mb + j) % p).ravel() for j in range(taps)]
+        acc = np.zeros((self.ch, base.size), np.complex64)
+        for i in range(taps):
+            wa = self.kernel(pa - (ma + i)).astype(np.float32).ravel()
+            row = base + ((ma + i) % p).ravel() * p
+            for j in range(taps):
+                acc += (wa * wb[j]) * np.take(self.spectrum, row + ib[j], axis=1)
+        acc /= self.n
+        img = np.fft.irfft2(acc.reshape(self.ch, self.hp, self.wr), s=(self.hp, self.wp),
+                            axes=(1, 2))
+        q = self.pad
+        return np.ascontiguousarray(np.moveaxis(img[:, q:q + self.h, q:q + self.w], 0, -1),
+                                    dtype=np.float32)
+
+
+def fourier_shift_and_add(views, d, pad=8):
+    """Per-view shifting by the Fourier shift theorem (band-limited), every view, equal weights:
+    the reference of the Fourier slice."""
+    rows, cols, h, w, _ = views.shape
+    fy = np.fft.fftfreq(h + 2 * pad)[:, None, None]
+    fx = np.fft.rfftfreq(w + 2 * pad)[None, :, None]
+    out = np.zeros(views.shape[2:], np.float64)
+    for r in range(rows):
+        for c in range(cols):
+            v = np.pad(views[r, c], ((pad, pad), (pad, pad), (0, 0)), mode="edge")
+            phase = np.exp(-2j * np.pi * (fx * (c - cols // 2) * d + fy * (r - rows // 2) * d))
+            img = np.fft.irfft2(np.fft.rfft2(v, axes=(0, 1)) * phase, s=v.shape[:2], axes=(0, 1))
+            out += img[pad:pad + h, pad:pad + w]
+    return (out / (rows * cols)).astype(np.float32)
+
+
+def fourier_figures(n):
+    """Ng's Fourier slice against the separable path and per-view shifting, 9×9 views of n²."""
+    rng = np.random.default_rng(2)
+    views = rng.random((9, 9, n, n, 3), dtype=np.float32)
+    lf = vrr.LightField(views, 5.0, 1.0 / (50 / 36 * n), 2.0)
+    d = float(lf.disparity_px(1.5))
+    t0 = time.perf_counter()
+    ng = FourierSlice(views)
+    prep = time.perf_counter() - t0
+    fast = Refocuser(lf, threads=1)
+    opts = {"focus_m": 1.5, "aperture_mm": 1000.0, "aperture": "square"}
+    t_ng = timed(lambda: ng.refocus(d), 3)
+    t_fast = timed(lambda: fast.refocus(**opts), 3)
+    t_plain = timed(lambda: shift_and_add(lf, **opts), 1)
+    got, sep, plain = ng.refocus(d), fast.refocus(**opts), shift_and_add(lf, **opts)
+    band = fourier_shift_and_add(views, d)
+    m = MARGIN
+
+    def err(a, b):
+        e = (a - b)[m:-m, m:-m]
+        return f"max {np.abs(e).max():.1e}, RMS {np.sqrt(np.mean(e ** 2)):.1e}"
+
+    print(f"\nNg's Fourier slice, 9×9 views of {n}×{n} RGB (noise, the hardest content), all 81 "
+          f"views: 4-D spectrum {ng.spectrum.nbytes / 2**20:.0f} MiB complex64 (P = {ng.p} per "
+          f"grid side; for 512² it would be "
+          f"{ng.spectrum.nbytes * ((512 + 16) / (n + 16)) ** 2 / 2**30:.1f} GiB), prepared in "
+          f"{prep:.1f} s\n")
+    print("| refocus, every view | s | vs per-view shift | against band-limited per-view "
+          "shifting | against vrr's per-view (linear) shift |")
+    print("|---|---|---|---|---|")
+    print(f"| Fourier slice (Ng 2005, 4×4 Kaiser–Bessel) | {t_ng:.3f} | {t_plain / t_ng:.1f}× | "
+          f"{err(got, band)} | {err(got, plain)} |")
+    print(f"| Refocuser (separable, 1 thread) | {t_fast:.3f} | {t_plain / t_fast:.1f}× | "
+          f"{err(sep, band)} | {err(sep, plain)} |")
+    print(f"| shift_and_add (per-view linear shift) | {t_plain:.3f} | 1.0× | {err(plain, band)} "
+          "| 0 |")
+
+
 def speed_figures(quick):
+    from functools import partial
+
     from scipy.ndimage import shift as nd_shift
 
     n = 256 if quick else 512
@@ -153,8 +272,8 @@ def speed_figures(quick):
     focus, aperture = 1.5, 40.0
     d = lf.disparity_px(focus)
 
-    def scipy_plain():
-        weights = aperture_views(lf, aperture_mm=aperture)
+    def scipy_plain(aperture_mm=aperture, shape="disc"):
+        weights = aperture_views(lf, aperture_mm=aperture_mm, aperture=shape)
         out = np.zeros((n, n, 3), np.float32)
         for r in range(9):
             for c in range(9):
@@ -163,28 +282,52 @@ def speed_figures(quick):
                                                     order=1, mode="nearest")
         return out
 
-    t_fast = timed(lambda: fast.refocus(focus_m=focus, aperture_mm=aperture), 3)
-    t_numpy = timed(lambda: shift_and_add(lf, focus_m=focus, aperture_mm=aperture), 3)
-    t_scipy = timed(scipy_plain, 1 if quick else 2)
-    same = np.abs(fast.refocus(focus_m=focus, aperture_mm=aperture)
-                  - shift_and_add(lf, focus_m=focus, aperture_mm=aperture)).max()
-    inside = int((aperture_views(lf, aperture_mm=aperture) > 0).sum())
-    print(f"aperture {aperture:g} mm: {inside} views; prepare once {prep:.2f} s")
-    print("| refocus (new focus or aperture) | s | vs scipy.ndimage.shift per view |")
-    print("|---|---|---|")
-    print(f"| Refocuser (separable, prepared, {fast.threads} threads) | {t_fast:.3f} | "
-          f"{t_scipy / t_fast:.1f}× |")
-    print(f"| shift_and_add (per-view NumPy shift) | {t_numpy:.3f} | {t_scipy / t_numpy:.1f}× |")
-    print(f"| scipy.ndimage.shift per view (order 1) | {t_scipy:.3f} | 1.0× |")
-    print(f"Refocuser − shift_and_add: max |difference| {same:.1e}")
-    full = Refocuser(lf)
-    t_all = timed(lambda: full.refocus(focus_m=focus, aperture_mm=1000.0, aperture="square"), 3)
-    print(f"all 81 views (square aperture): Refocuser {t_all:.3f} s")
+    print(f"prepare once (views padded by {fast.pad} px on every side, "
+          f"{fast.padded.nbytes / 2**20:.0f} MiB): {prep:.2f} s; disparity of the focus "
+          f"{d:+.2f} px per view step")
+    print("\n| aperture | views | Refocuser, 1 thread (s) | Refocuser, 2 threads (s) | "
+          "shift_and_add, per-view NumPy shift (s) | scipy.ndimage.shift per view (s) | "
+          "Refocuser vs per-view shift | max |Refocuser − shift_and_add| |")
+    print("|---|---|---|---|---|---|---|---|")
+    for a, shape in ((aperture, "disc"), (1000.0, "square"), (aperture, "gaussian")):
+        inside = int((aperture_views(lf, aperture_mm=a, aperture=shape) > 0).sum())
+        opts = {"focus_m": focus, "aperture_mm": a, "aperture": shape}
+        fast.threads = 1
+        t1 = timed(partial(fast.refocus, **opts), 3)
+        fast.threads = 2
+        t2 = timed(partial(fast.refocus, **opts), 3)
+        t_numpy = timed(partial(shift_and_add, lf, **opts), 1 if quick else 2)
+        t_scipy = timed(partial(scipy_plain, a, shape), 1)
+        err = np.abs(fast.refocus(**opts) - shift_and_add(lf, **opts)).max()
+        print(f"| {shape} {a:g} mm | {inside} | {t1:.3f} | {t2:.3f} | {t_numpy:.3f} | "
+              f"{t_scipy:.3f} | {t_numpy / min(t1, t2):.1f}× | {err:.1e} |")
     depth = np.full((n, n), 2.5, np.float32)
     depth[:, : n // 2] = 1.2
-    t_view = timed(lambda: lumigraph_view(lf, x_mm=2.5, y_mm=-2.5, depth_m=depth), 1)
-    t_levoy = timed(lambda: levoy_view(lf, x_mm=2.5, y_mm=-2.5), 3)
-    print(f"one new view: lumigraph (given depth) {t_view:.2f} s, Levoy–Hanrahan {t_levoy:.3f} s")
+    x, y = 2.5, -2.5
+    t_once = timed(lambda: lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth), 1)
+    viewer = LumigraphViewer(lf, depth_m=depth)
+    t0 = time.perf_counter()
+    viewer.view(x_mm=x, y_mm=y)
+    t_first = time.perf_counter() - t0
+    t_again = timed(lambda: viewer.view(x_mm=x, y_mm=y), 3)
+    t_other = timed(lambda: viewer.view(x_mm=-3.0, y_mm=1.5), 1)
+    same = np.abs(viewer.view(x_mm=x, y_mm=y)
+                  - lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth)).max()
+    t_levoy = timed(lambda: levoy_view(lf, x_mm=x, y_mm=y), 3)
+    t_levoy_z = timed(lambda: levoy_view(lf, x_mm=x, y_mm=y, z_mm=300.0), 1)
+    t_bilinear = timed(lambda: bilinear_view(lf, x_mm=x, y_mm=y), 3)
+    print("\n| one new view | s |\n|---|---|")
+    print(f"| lumigraph_view, one call (given depth; warps what it needs) | {t_once:.3f} |")
+    print(f"| LumigraphViewer, first view (per-view maps warped as needed) | {t_first:.3f} |")
+    print(f"| LumigraphViewer, a new view after that | {t_again:.3f} |")
+    print(f"| LumigraphViewer, a view needing {len(viewer.own_maps)} maps in all | "
+          f"{t_other:.3f} |")
+    print(f"| Levoy–Hanrahan on the camera plane | {t_levoy:.3f} |")
+    print(f"| Levoy–Hanrahan 300 mm off the plane (per-pixel (s, t), resampling) | "
+          f"{t_levoy_z:.3f} |")
+    print(f"| bilinear of 4 | {t_bilinear:.3f} |")
+    print(f"\nLumigraphViewer − lumigraph_view: max |difference| {same:.1e}")
+    fourier_figures(n // 2)
 
 
 def main():
