@@ -240,10 +240,11 @@ def _view_source(field: LightField, views: str, depth_m):
             return field.views[r, c]
 
         return nearest
-    from vrr.lightfield.views import levoy_view, lumigraph_view  # new views (the survey's §5)
+    from vrr.lightfield.views import LumigraphViewer, levoy_view  # new views (the survey's §5)
 
-    if views == "lumigraph":
-        return lambda x, y: lumigraph_view(field, x_mm=x, y_mm=y, depth_m=depth_m)
+    if views == "lumigraph":  # one viewer: each data view's depth is warped once, not per ray
+        viewer = LumigraphViewer(field, depth_m=depth_m)
+        return lambda x, y: viewer.view(x_mm=x, y_mm=y)
     return lambda x, y: levoy_view(field, x_mm=x, y_mm=y)
 
 
