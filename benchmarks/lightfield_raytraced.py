@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parent / "examples")]  # benchmarks/lightfield.py, the script
 
 import mitsuba_lightfield as mlf  # noqa: E402  (examples/, beside this folder)
 from lightfield import MARGIN, psnr  # noqa: E402  (benchmarks/lightfield.py)
