@@ -18,6 +18,14 @@ difference's variance). The same figures on exact layered light fields: benchmar
 3. Refocus against Mitsuba's thin-lens camera at the centre view (disc aperture, focus on the
    back plane, sphere and bar): plain shift-and-add of the views inside the aperture against
    Isaksen refocusing with the aperture filled between views (given and estimated depth).
+4. A measured eye through a light field (§3) against slicing the centre view with its depth:
+   a second, narrow light field (7 × 7 views over a 5 mm pupil, 96 × 72 px at f_px = 1000,
+   framed on the bar's right edge against the back plane; zero disparity at the fixated 4 m),
+   the bundled −3 D myope with its sphero-cylindrical correction, 5 mm pupil, chromatic
+   aberration off (so each pupil ray is one render). Truth: vrr.lightfield.eye.pupil_average
+   over 256 rays whose views are Mitsuba renders from each ray's pupil point, the ray's shear
+   and transverse aberration applied as a further sensor shift (so nothing is resampled), twice
+   with different rays and seeds.
 """
 
 from __future__ import annotations
@@ -40,8 +48,14 @@ import mitsuba_lightfield as mlf  # noqa: E402  (examples/, beside this folder)
 from lightfield import MARGIN, psnr  # noqa: E402  (benchmarks/lightfield.py)
 
 from vrr.lightfield.depth import estimate_disparity  # noqa: E402
+from vrr.lightfield.eye import pupil_average, see_through  # noqa: E402
 from vrr.lightfield.refocus import refocus, shift_and_add  # noqa: E402
 from vrr.lightfield.views import bilinear_view, levoy_view, lumigraph_view  # noqa: E402
+from vrr.methods.compare import edge_band, errors  # noqa: E402
+from vrr.methods.slices import simulate  # noqa: E402
+from vrr.optics.eye import Eye  # noqa: E402
+from vrr.optics.eye_optics import EyeOptics  # noqa: E402
+from vrr.scenes.scene import scene_from_arrays  # noqa: E402
 
 NOISE_OF_MEAN_DB = 10 * math.log10(4.0)  # PSNR(mean of 2 renders) − PSNR(one against other)
 
@@ -124,11 +138,95 @@ def refocus_figures(mi, scene, lf, depth_est, spp, quick):
               f"{noise:.1f} | {p:.2f} | {g:.2f} | {e:.2f} | {g - p:+.2f} / {e - p:+.2f} |")
 
 
+EYE = {"views": 7, "size": (96, 72), "pupil_mm": 5.0, "focus_m": 4.0, "focal_mm": 375.0,
+       "centre_m": (-0.12, 0.0)}  # f_px = 375/36·96 = 1000; the bar's right edge mid-frame
+
+
+def eye_figures(mi, out, spp, rays, quick, near_bar):
+    e = EYE
+    scene = mi.load_dict(mlf.scene_dict(mi, near_bar=near_bar))
+    near_m = 0.4 if near_bar else mlf.DEPTHS["bar"]
+    n_views, size = (5 if quick else e["views"]), e["size"]
+    baseline = e["pupil_mm"] / (n_views - 1)
+    print(f"\n## 4. A measured eye through the light field against slicing (PSNR, dB): "
+          f"{'with the near bar at 0.4 m' if near_bar else 'the bar at 1 m'}\n")
+    t0 = time.perf_counter()
+    mlf.render_lightfield(out, views=n_views, near_bar=near_bar, size=size, baseline_mm=baseline,
+                          focus_m=e["focus_m"], spp=spp, force=True, log=lambda s: None,
+                          focal_mm=e["focal_mm"], centre_m=e["centre_m"])
+    field = vrr_read(out)
+    print(f"{n_views}×{n_views} views of {size[0]}×{size[1]} px over the {e['pupil_mm']:g} mm "
+          f"pupil (b = {baseline:.3f} mm), f_px {field.focal_px:g}, zero disparity at "
+          f"{e['focus_m']:g} m; rendered in {time.perf_counter() - t0:.0f} s")
+    optics = EyeOptics(Eye.from_file(str(HERE.parent / "wavefronts" / "case_myope_-3D.csv")),
+                       pupil_mm=e["pupil_mm"], focus_m=e["focus_m"], correct=True, lca=False)
+    a = optics.accommodation_d
+    blur_px = e["pupil_mm"] * abs(a - 1.0 / near_m) * 1e-3 * field.focal_px
+    band = edge_band(field.depth_m, width_px=max(3.0, blur_px / 2))
+    seeds = iter(range(10_000, 20_000))
+
+    def view_at(x, y, dcol, drow):
+        cam = mlf.sensor(mi, x_mm=x, y_mm=y, size=size, focus_m=e["focus_m"], spp=16,
+                         seed=next(seeds), focal_mm=e["focal_mm"], centre_m=e["centre_m"],
+                         dcol=dcol, drow=drow)
+        return mlf.render(mi, scene, cam)
+
+    t0 = time.perf_counter()
+    truths = [pupil_average(None, optics.rays(rays, channels=3, seed=seed),
+                            shape=field.views.shape[2:], focal_px=field.focal_px,
+                            focus_distance_m=e["focus_m"], accommodation_d=a, view_at=view_at)
+              for seed in (1, 2)]
+    truth = 0.5 * (truths[0] + truths[1])
+    t_truth = time.perf_counter() - t0
+    noise = errors(truths[0], truths[1], band=band)
+    print(f"eye: myope −3 D corrected (its higher-order aberrations left), A = {a:.3f} D, "
+          f"5 mm pupil, no LCA; the nearest bar's blur {blur_px:.1f} px; edge band "
+          f"{int(band.sum())} px of {band.size}; truth: 2 × {rays} rays × 16 spp Mitsuba "
+          f"renders, {t_truth:.0f} s")
+    print(f"truth's noise (mean of two, from their difference): "
+          f"{20 * math.log10(1 / noise['rms']) + NOISE_OF_MEAN_DB:.1f} dB overall, "
+          f"{20 * math.log10(1 / noise['band_rms']) + NOISE_OF_MEAN_DB:.1f} dB at edges\n")
+    print(f"| method | PSNR | edge band | PSNR, {MARGIN} px border left out | time s |")
+    print("|---|---|---|---|---|")
+    results = {}
+    for label, views in (("light field (warped)", "warped"),
+                         ("light field (lumigraph)", "lumigraph")):
+        t0 = time.perf_counter()
+        img = see_through(field, optics, n_pupil=128, views=views)
+        results[label] = (img, time.perf_counter() - t0)
+    flat = scene_from_arrays(field.centre_view, field.depth_m,
+                             pixel_pitch_rad=field.pixel_pitch_rad)
+    t0 = time.perf_counter()
+    img = simulate(flat, optics)
+    results["slicing (centre view + depth)"] = (img, time.perf_counter() - t0)
+    scores = {}
+    for label, (img, dt) in results.items():
+        err = errors(img, truth, band=band)
+        inner = errors(img[MARGIN:-MARGIN, MARGIN:-MARGIN], truth[MARGIN:-MARGIN, MARGIN:-MARGIN])
+        scores[label] = (err["psnr_db"], 20 * math.log10(1 / err["band_rms"]), inner["psnr_db"])
+        print(f"| {label} | {scores[label][0]:.2f} | {scores[label][1]:.2f} | "
+              f"{scores[label][2]:.2f} | {dt:.2f} |")
+    sl = scores["slicing (centre view + depth)"]
+    for label in ("light field (warped)", "light field (lumigraph)"):
+        lf = scores[label]
+        print(f"{label} over slicing: {lf[0] - sl[0]:+.2f} dB overall, {lf[1] - sl[1]:+.2f} dB "
+              f"at edges, {lf[2] - sl[2]:+.2f} dB with the border left out")
+
+
+def vrr_read(out):
+    from vrr.lightfield.formats import read_hci
+
+    return read_hci(out, depth=Path(out) / "gt_depth_lowres.pfm")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="5×5 views, fewer cases")
     parser.add_argument("--keep", help="render the light field into this folder and keep it")
     parser.add_argument("--spp", type=int, default=64, help="samples per pixel of the views")
+    parser.add_argument("--eye-rays", type=int, default=256,
+                        help="pupil rays of each of the eye's two truths")
+    parser.add_argument("--only", choices=("eye",), help="run only this part")
     parser.add_argument("--lens-spp", type=int, default=512,
                         help="samples per pixel of the thin-lens references")
     args = parser.parse_args()
@@ -139,6 +237,13 @@ def main():
     print(f"# vrr light-field benchmark, ray-traced (Mitsuba {mi.__version__}, scalar_rgb; "
           f"{platform.machine()}, {os.cpu_count()} CPUs, numpy {np.__version__})")
     views = 5 if args.quick else 7
+    scene = mi.load_dict(mlf.scene_dict(mi))
+    if args.only == "eye":
+        for near_bar in (False, True):
+            with tempfile.TemporaryDirectory() as tmp:
+                eye_figures(mi, Path(tmp) / "eye_lf", args.spp, args.eye_rays, args.quick,
+                            near_bar)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.keep) if args.keep else Path(tmp) / "mitsuba_lf"
         t0 = time.perf_counter()
@@ -151,10 +256,12 @@ def main():
           f"sphere 1.5 m {lf.disparity_px(1.5):+.2f} px, tilted plane 1.8–3 m "
           f"{lf.disparity_px(1.8):+.2f}…{lf.disparity_px(3.0):+.2f} px, back 4 m "
           f"{lf.disparity_px(4.0):+.2f} px; pixels left out at the border: {MARGIN}")
-    scene = mi.load_dict(mlf.scene_dict(mi))
     depth_est = depth_figures(lf)
     view_figures(mi, scene, lf, depth_est, args.spp, args.quick)
     refocus_figures(mi, scene, lf, depth_est, args.lens_spp, args.quick)
+    for near_bar in (False, True):
+        with tempfile.TemporaryDirectory() as tmp:
+            eye_figures(mi, Path(tmp) / "eye_lf", args.spp, args.eye_rays, args.quick, near_bar)
     return 0
 
 

@@ -62,8 +62,11 @@ def _texture(mi, name, shape):
     return {"type": "bitmap", "bitmap": mi.Bitmap(rgb), "raw": True, "filter_type": "bilinear"}
 
 
-def scene_dict(mi, *, lighting="emissive"):
-    """The scene as Mitsuba dicts (no sensor): name → shape, plus the integrator and sky."""
+def scene_dict(mi, *, lighting="emissive", near_bar=False):
+    """The scene as Mitsuba dicts (no sensor): name → shape, plus the integrator and sky.
+
+    ``near_bar`` adds a horizontal textured bar at 0.4 m, 8 mm tall, at x −0.17 … −0.07 m,
+    y 0.001 … 0.009 m (in front of the bar's right edge: the benchmark's eye scene)."""
     T = mi.ScalarTransform4f
 
     def surface(shape, texture_name, tex_shape):
@@ -81,12 +84,12 @@ def scene_dict(mi, *, lighting="emissive"):
         # a rectangle is [-1, 1]² in the xy plane facing +z: scale, then place
         "back": surface({"type": "rectangle",
                          "to_world": T().translate([0, 0, -b["back"]]).scale([2.2, 1.7, 1])},
-                        "brick", (256, 330)),
+                        "brick", (512, 660)),
         "bar": surface({"type": "rectangle",
                         "to_world": T().translate([-0.16, 0, -b["bar"]]).scale([0.04, 0.6, 1])},
-                       "astronaut", (256, 32)),
+                       "astronaut", (512, 128)),
         "sphere": surface({"type": "sphere", "center": [0.25, 0.12, -b["sphere"]],
-                           "radius": 0.12}, "chelsea", (128, 256)),
+                           "radius": 0.12}, "chelsea", (256, 512)),
     }
     # the tilted plane: bottom edge at y = −0.45, z = −1.8; top edge at y = −0.25, z = −3.0
     y0, z0, y1, z1 = -0.45, -b["tilted near"], -0.25, -b["tilted far"]
@@ -96,7 +99,12 @@ def scene_dict(mi, *, lighting="emissive"):
         {"type": "rectangle",
          "to_world": T().translate([0.0, (y0 + y1) / 2, (z0 + z1) / 2])
          .rotate([1, 0, 0], -tilt_deg).scale([0.9, half_len, 1])},
-        "coffee", (128, 256))
+        "coffee", (256, 512))
+    if near_bar:
+        scene["near bar"] = surface(
+            {"type": "rectangle",
+             "to_world": T().translate([-0.12, 0.005, -0.4]).scale([0.05, 0.004, 1])},
+            "camera", (64, 512))
     if lighting == "emissive":
         scene["integrator"] = {"type": "path", "max_depth": 1}
     else:
@@ -105,18 +113,21 @@ def scene_dict(mi, *, lighting="emissive"):
     return scene
 
 
-def focal_px(size):
-    return FOCAL_MM / SENSOR_MM * max(size)
+def focal_px(size, focal_mm=FOCAL_MM):
+    return focal_mm / SENSOR_MM * max(size)
 
 
 def sensor(mi, *, x_mm, y_mm, size, focus_m, spp, seed=0, aperture_mm=None, lens_focus_m=None,
-           scale=1):
+           scale=1, focal_mm=FOCAL_MM, centre_m=(0.0, 0.0), dcol=0.0, drow=0.0):
     """A camera at (x, y) mm on the camera plane looking down −z, its sensor shifted so that the
     plane at ``focus_m`` has zero disparity; a thin lens of diameter ``aperture_mm`` focused at
-    ``lens_focus_m`` instead of a pinhole when given (no shift: for the centre only)."""
+    ``lens_focus_m`` instead of a pinhole when given (no shift: for the centre only).
+
+    ``centre_m`` places the camera plane's origin (metres, x right, y up); ``dcol``, ``drow``
+    read the image at every pixel + (dcol, drow) px (a further sensor shift)."""
     w, h = size
-    f = focal_px(size)
-    x, y = x_mm / 1000.0, y_mm / 1000.0
+    f = focal_px(size, focal_mm)
+    x, y = x_mm / 1000.0 + centre_m[0], y_mm / 1000.0 + centre_m[1]
     fov = math.degrees(2.0 * math.atan(w / 2.0 / f))
     cam = {"fov": fov, "fov_axis": "x",
            "to_world": mi.ScalarTransform4f().look_at(origin=[x, y, 0], target=[x, y, -1],
@@ -126,8 +137,8 @@ def sensor(mi, *, x_mm, y_mm, size, focus_m, spp, seed=0, aperture_mm=None, lens
            "sampler": {"type": "independent", "sample_count": spp, "seed": seed}}
     if aperture_mm is None:
         cam.update(type="perspective",
-                   principal_point_offset_x=-f * x / focus_m / w,
-                   principal_point_offset_y=f * y / focus_m / h)
+                   principal_point_offset_x=(-f * x_mm / 1000.0 / focus_m + dcol) / w,
+                   principal_point_offset_y=(f * y_mm / 1000.0 / focus_m + drow) / h)
     else:
         if x_mm or y_mm:
             raise ValueError("a thin-lens camera is only made at the centre view")
@@ -141,13 +152,15 @@ def render(mi, scene, cam):
     return np.array(mi.render(scene, sensor=cam), dtype=np.float32)[..., :3]
 
 
-def render_depth(mi, scene_spec, *, size, focus_m, seed=0):
+def render_depth(mi, scene_spec, *, size, focus_m, seed=0, focal_mm=FOCAL_MM,
+                 centre_m=(0.0, 0.0)):
     """The centre view's depth, metres along the axis, at each pixel's centre."""
     spec = dict(scene_spec)
     spec["integrator"] = {"type": "aov", "aovs": "pos:position"}
     scene = mi.load_dict(spec)
     fine = np.array(mi.render(scene, sensor=sensor(mi, x_mm=0.0, y_mm=0.0, size=size,
-                                                   focus_m=focus_m, spp=1, seed=seed, scale=5)))
+                                                   focus_m=focus_m, spp=1, seed=seed, scale=5,
+                                                   focal_mm=focal_mm, centre_m=centre_m)))
     z = -fine[2::5, 2::5, 2]  # the middle sub-pixel of 5×5; channels pos.x, .y, .z
     return np.ascontiguousarray(z, np.float32)
 
@@ -159,11 +172,11 @@ def write_pfm(path, depth):
         f.write(np.ascontiguousarray(depth[::-1], "<f4").tobytes())
 
 
-def write_cfg(path, *, size, views, baseline_mm, focus_m):
+def write_cfg(path, *, size, views, baseline_mm, focus_m, focal_mm=FOCAL_MM):
     w, h = size
     path.write_text(
         "[intrinsics]\n"
-        f"focal_length_mm = {FOCAL_MM}\nsensor_size_mm = {SENSOR_MM}\n"
+        f"focal_length_mm = {focal_mm}\nsensor_size_mm = {SENSOR_MM}\n"
         f"image_resolution_x_px = {w}\nimage_resolution_y_px = {h}\n\n"
         "[extrinsics]\n"
         f"num_cams_x = {views}\nnum_cams_y = {views}\n"
@@ -172,8 +185,12 @@ def write_cfg(path, *, size, views, baseline_mm, focus_m):
 
 
 def render_lightfield(out, *, views=7, size=(160, 120), baseline_mm=18.0, focus_m=2.0, spp=64,
-                      lighting="emissive", force=False, variant="scalar_rgb", log=print):
-    """Render the light field into the folder ``out`` (HCI layout); returns its path."""
+                      lighting="emissive", force=False, variant="scalar_rgb", log=print,
+                      focal_mm=FOCAL_MM, centre_m=(0.0, 0.0), near_bar=False):
+    """Render the light field into the folder ``out`` (HCI layout); returns its path.
+
+    ``focal_mm`` (on a ``SENSOR_MM`` sensor) and ``centre_m`` (the camera plane's origin, m)
+    frame another part of the scene (the benchmark's eye uses a narrow one)."""
     from vrr.errors import VrrInputError
     from vrr.scenes.io import write_image
 
@@ -191,20 +208,21 @@ def render_lightfield(out, *, views=7, size=(160, 120), baseline_mm=18.0, focus_
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.vrr-tmp-", dir=out.parent))
     try:
-        spec = scene_dict(mi, lighting=lighting)
+        spec = scene_dict(mi, lighting=lighting, near_bar=near_bar)
         scene = mi.load_dict(spec)
         c0 = views // 2
         t0 = time.perf_counter()
         for r in range(views):
             for c in range(views):
                 cam = sensor(mi, x_mm=(c - c0) * baseline_mm, y_mm=(c0 - r) * baseline_mm,
-                             size=size, focus_m=focus_m, spp=spp, seed=r * views + c)
+                             size=size, focus_m=focus_m, spp=spp, seed=r * views + c,
+                             focal_mm=focal_mm, centre_m=centre_m)
                 write_image(tmp / f"input_Cam{r * views + c:03d}.exr", render(mi, scene, cam))
             log(f"row {r + 1}/{views} rendered ({time.perf_counter() - t0:.0f} s)")
-        write_pfm(tmp / "gt_depth_lowres.pfm", render_depth(mi, spec, size=size,
-                                                              focus_m=focus_m))
+        write_pfm(tmp / "gt_depth_lowres.pfm", render_depth(
+            mi, spec, size=size, focus_m=focus_m, focal_mm=focal_mm, centre_m=centre_m))
         write_cfg(tmp / "parameters.cfg", size=size, views=views, baseline_mm=baseline_mm,
-                  focus_m=focus_m)
+                  focus_m=focus_m, focal_mm=focal_mm)
         (tmp / MARKER).write_text(f"spp = {spp}\nlighting = {lighting}\n", encoding="utf-8")
         if out.exists():
             shutil.rmtree(out)
