@@ -19,10 +19,11 @@ with parallel optical axes; each sensor is shifted (Mitsuba's ``principal_point_
 fractions of the film's width and height; +x moves the image left, +y moves it up) by
 f_px·(X, Y)/F px so that the plane at F = ``--focus-m`` has zero disparity. The output folder
 holds ``parameters.cfg``, ``input_CamNNN.exr`` (linear RGB) and ``gt_depth_lowres.pfm``, the
-centre view's depth in metres along the axis (each pixel's depth at its centre: the position
-AOV rendered 5× finer, one sample per sub-pixel, the middle sub-pixel kept). The folder is
-written beside itself under a temporary name and renamed at the end; an existing ``--out`` is
-replaced only with ``--force`` (and only if it is a light-field folder this script wrote).
+centre view's depth in metres along the axis (each pixel's depth within 0.1 px of its centre:
+the position AOV rendered 5× finer, one sample per sub-pixel, the middle sub-pixel kept). The
+folder is written beside itself under a temporary name (``.NAME.vrr-tmp-…``, removed on any
+error; a killed run leaves it) and renamed at the end; an existing ``--out`` is replaced only
+with ``--force`` (and only if it is a light-field folder this script wrote).
 """
 
 from __future__ import annotations
