@@ -22,8 +22,9 @@ holds ``parameters.cfg``, ``input_CamNNN.exr`` (linear RGB) and ``gt_depth_lowre
 centre view's depth in metres along the axis (each pixel's depth within 0.1 px of its centre:
 the position AOV rendered 5× finer, one sample per sub-pixel, the middle sub-pixel kept). The
 folder is written beside itself under a temporary name (``.NAME.vrr-tmp-…``, removed on any
-error; a killed run leaves it) and renamed at the end; an existing ``--out`` is replaced only
-with ``--force`` (and only if it is a light-field folder this script wrote).
+error and on SIGTERM; what a SIGKILL leaves is removed by the next run) and renamed at the end;
+an existing ``--out`` is replaced only with ``--force`` (and only if it is a light-field folder
+this script wrote).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import argparse
 import math
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -207,6 +209,12 @@ def render_lightfield(out, *, views=7, size=(160, 120), baseline_mm=18.0, focus_
     if mi is None:
         raise VrrInputError("Mitsuba 3 is not installed; pip install mitsuba")
     out.parent.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    for stale in out.parent.glob(f".{out.name}.vrr-tmp-*"):  # a killed run's partial folder
+        if stale.is_dir() and stale.stat().st_mtime < started:
+            shutil.rmtree(stale, ignore_errors=True)
+    # SIGTERM ends the run through the cleanup below, as Ctrl-C does
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.vrr-tmp-", dir=out.parent))
     try:
         spec = scene_dict(mi, lighting=lighting, near_bar=near_bar)
@@ -225,6 +233,7 @@ def render_lightfield(out, *, views=7, size=(160, 120), baseline_mm=18.0, focus_
         write_cfg(tmp / "parameters.cfg", size=size, views=views, baseline_mm=baseline_mm,
                   focus_m=focus_m, focal_mm=focal_mm)
         (tmp / MARKER).write_text(f"spp = {spp}\nlighting = {lighting}\n", encoding="utf-8")
+        tmp.chmod(0o755)  # mkdtemp's 0700 would make the light field private to its writer
         if out.exists():
             shutil.rmtree(out)
         os.replace(tmp, out)
