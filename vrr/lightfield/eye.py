@@ -42,12 +42,8 @@ from vrr.errors import VrrInputError
 from vrr.lightfield.field import LightField, check_depth_map
 from vrr.lightfield.resample import sample
 from vrr.optics.eye import Eye
-from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.eye_optics import EyeOptics, as_eye_optics
 from vrr.optics.pupil import Rays
-
-#: The eye's options, as for ``vrr.simulate`` (docs/conventions.md, sections 7–11).
-EYE_OPTIONS = ("pupil_mm", "focus_m", "accommodation_d", "age_years", "accommodation_max_d",
-               "monochromatic_nm", "lca", "keep_tilt", "correct", "sce")
 
 #: How the view from a pupil point is made from the light field's views.
 VIEWS = {
@@ -298,7 +294,7 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
     if views not in VIEWS:
         raise VrrInputError(f"`views` must be one of {', '.join(map(repr, VIEWS))}; got "
                             f"{views!r}")
-    optics = eye_optics(eye, eye_options)
+    optics = as_eye_optics(eye, eye_options, caller="see_through")
     channels = field.channels
     state, _ = optics.light(channels)
     radius = state.pupil_mm / 2.0
@@ -350,24 +346,5 @@ def _depth(field: LightField, depth_m, views: str):
     return estimate_depth(field), "estimated from the light field (no depth map given)"
 
 
-def eye_optics(eye, options: dict) -> EyeOptics:
-    """An :class:`EyeOptics` from ``eye`` and the ``simulate``-style options (or ``eye`` itself
-    when it is one and no options are given)."""
-    unknown = sorted(set(options) - set(EYE_OPTIONS))
-    if unknown:
-        raise VrrInputError(f"see_through takes no option {', '.join(map(repr, unknown))}")
-    if isinstance(eye, EyeOptics):
-        if options:
-            raise VrrInputError(f"{', '.join(map(repr, sorted(options)))}: an EyeOptics already "
-                                "holds the eye's options; give them to EyeOptics")
-        return eye
-    if eye is not None and not isinstance(eye, Eye):
-        raise VrrInputError(f"`eye` must be a vrr.Eye, a vrr.EyeOptics or None; got "
-                            f"{type(eye).__name__}")
-    if "pupil_mm" not in options:
-        raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
-    return EyeOptics(eye, **options)
-
-
-__all__ = ["see_through", "pupil_average", "warped_view_at", "diffraction_note", "eye_optics",
-           "EYE_OPTIONS", "VIEWS", "SHIFTS"]
+__all__ = ["see_through", "pupil_average", "warped_view_at", "diffraction_note", "VIEWS",
+           "SHIFTS"]

@@ -32,7 +32,7 @@ from vrr.errors import VrrInputError
 from vrr.methods.common import check_optics, visible_scene
 from vrr.methods.quality import describe, preset
 from vrr.optics.eye import Eye
-from vrr.optics.eye_optics import EyeOptics
+from vrr.optics.eye_optics import EYE_OPTIONS, EyeOptics, as_eye_optics, check_eye_options
 from vrr.optics.psf import ARCMIN, DEFAULT_MAX_MEMORY_BYTES
 from vrr.scenes.scene import Scene, check_near_depth
 
@@ -191,11 +191,6 @@ def slices(scene, optics, *, step_d: float = 0.125, occlusion_gap_d: float = 0.2
     return image
 
 
-#: The options of :func:`simulate` that describe the eye (they build its EyeOptics).
-EYE_OPTIONS = ("pupil_mm", "focus_m", "accommodation_d", "age_years", "accommodation_max_d",
-               "monochromatic_nm", "lca", "keep_tilt", "correct", "sce")
-
-
 def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
              crop_energy=0.999, occlusion_gap_d=0.25, workers=-1, max_memory_bytes=None,
              tile_px=None, wavelengths_per_channel="spectral", quality=None,
@@ -242,31 +237,19 @@ def simulate(scene: Scene, eye: Eye | EyeOptics | None = None, *, step_d=0.125,
     """
     if not isinstance(scene, Scene):
         raise VrrInputError("`scene` must be a vrr.Scene (see vrr.load_scene)")
-    unknown = sorted(set(eye_options) - set(EYE_OPTIONS))
-    if unknown:
-        raise VrrInputError(f"simulate takes no option {', '.join(map(repr, unknown))}")
+    check_eye_options(eye_options, caller="simulate")
     chosen = None
     if quality is not None:
         chosen = preset(quality)
         step_d, crop_energy = chosen.step_d, chosen.crop_energy
         wavelengths_per_channel = chosen.wavelengths_per_channel
-    if isinstance(eye, EyeOptics):
-        if eye_options:
-            raise VrrInputError(f"{', '.join(map(repr, sorted(eye_options)))}: an EyeOptics "
-                                "already holds the eye's options; give them to EyeOptics")
-        if eye.wavelengths_per_channel != wavelengths_per_channel:
-            raise VrrInputError(f"`wavelengths_per_channel` {wavelengths_per_channel!r} (or the "
-                                f"quality preset's) differs from the EyeOptics' "
-                                f"{eye.wavelengths_per_channel!r}; give it to EyeOptics")
-        optics = eye
-    else:
-        if eye is not None and not isinstance(eye, Eye):
-            raise VrrInputError(f"`eye` must be a vrr.Eye, a vrr.EyeOptics or None; got "
-                                f"{type(eye).__name__}")
-        if "pupil_mm" not in eye_options:
-            raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
-        optics = EyeOptics(eye, wavelengths_per_channel=wavelengths_per_channel,
-                           max_memory_bytes=max_memory_bytes, workers=workers, **eye_options)
+    optics = as_eye_optics(eye, eye_options, caller="simulate",
+                           wavelengths_per_channel=wavelengths_per_channel,
+                           max_memory_bytes=max_memory_bytes, workers=workers)
+    if optics is eye and eye.wavelengths_per_channel != wavelengths_per_channel:
+        raise VrrInputError(f"`wavelengths_per_channel` {wavelengths_per_channel!r} (or the "
+                            f"quality preset's) differs from the EyeOptics' "
+                            f"{eye.wavelengths_per_channel!r}; give it to EyeOptics")
     if kernel_bank is not None:
         optics.use_kernel_bank(kernel_bank, pixel_pitch_rad=scene.pixel_pitch_rad,
                                channels=scene.rgb.shape[2])

@@ -327,4 +327,36 @@ class EyeOptics(Optics):
                         wavelengths_nm=light.wavelengths_nm, weights=weights, n=n,
                         n_wavelengths=n_wavelengths, seed=seed, lca=self.lca, sce=self.sce)
 
-__all__ = ["EyeOptics", "Light", "prepare_eye", "explain_eye"]
+#: The keyword options that describe an eye and build its EyeOptics: what ``vrr.simulate`` and
+#: ``vrr.see_through`` take beside the eye (docs/conventions.md, sections 7–11).
+EYE_OPTIONS = ("pupil_mm", "focus_m", "accommodation_d", "age_years", "accommodation_max_d",
+               "monochromatic_nm", "lca", "keep_tilt", "correct", "sce")
+
+
+def check_eye_options(options: dict, *, caller: str) -> None:
+    """Refuse keywords that are not :data:`EYE_OPTIONS`, naming ``caller`` (e.g. 'simulate')."""
+    unknown = sorted(set(options) - set(EYE_OPTIONS))
+    if unknown:
+        raise VrrInputError(f"{caller} takes no option {', '.join(map(repr, unknown))}")
+
+
+def as_eye_optics(eye, options: dict, *, caller: str, **settings) -> EyeOptics:
+    """The EyeOptics a renderer uses: ``eye`` itself when it is one (then no ``options``), else
+    ``EyeOptics(eye, **settings, **options)`` with ``options`` the user's :data:`EYE_OPTIONS`
+    (``pupil_mm``, mm, required) and ``settings`` what the caller sets itself."""
+    check_eye_options(options, caller=caller)
+    if isinstance(eye, EyeOptics):
+        if options:
+            raise VrrInputError(f"{', '.join(map(repr, sorted(options)))}: an EyeOptics already "
+                                "holds the eye's options; give them to EyeOptics")
+        return eye
+    if eye is not None and not isinstance(eye, Eye):
+        raise VrrInputError(f"`eye` must be a vrr.Eye, a vrr.EyeOptics or None; got "
+                            f"{type(eye).__name__}")
+    if "pupil_mm" not in options:
+        raise VrrInputError("`pupil_mm` is required: the pupil diameter, mm")
+    return EyeOptics(eye, **settings, **options)
+
+
+__all__ = ["EyeOptics", "Light", "prepare_eye", "explain_eye", "EYE_OPTIONS",
+           "check_eye_options", "as_eye_optics"]
