@@ -18,6 +18,7 @@ from vrr.cli.common import (
     available_memory_bytes,
     count,
     explainer,
+    eye_optics_keywords,
     number,
 )
 from vrr.cli.render import check_render_options
@@ -26,16 +27,7 @@ from vrr.errors import VrrInputError
 
 def _settings(args) -> dict:
     """The per-eye settings: EyeOptics keywords (less the eye) and the render's options."""
-    from vrr.methods.quality import preset
-
-    wavelengths = ("spectral" if args.quality is None
-                   else preset(args.quality).wavelengths_per_channel)
-    eye_options = dict(pupil_mm=args.pupil_mm, focus_m=args.focus_m,
-                       accommodation_d=args.accommodation_d, age_years=args.age,
-                       accommodation_max_d=args.accommodation_max_d,
-                       monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                       keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
-                       wavelengths_per_channel=wavelengths)
+    eye_options = eye_optics_keywords(args)
     render = {}
     if args.method == "slices":
         render["step_d"] = 0.125 if args.step_d is None else args.step_d

@@ -190,17 +190,23 @@ def simulation_optics(args):
                             "--accommodation-d A")
     eye = load_eye(args, args.eye)
     check_pupil(eye, args.pupil_mm, args.eye)
-    from vrr.methods.quality import preset
     from vrr.optics.eye_optics import EyeOptics
+
+    return EyeOptics(eye, **eye_optics_keywords(args))
+
+
+def eye_optics_keywords(args) -> dict:
+    """The EyeOptics keywords (all but the eye) that the eye flags and --quality give."""
+    from vrr.methods.quality import preset
 
     quality = getattr(args, "quality", None)
     wavelengths = "spectral" if quality is None else preset(quality).wavelengths_per_channel
-    return EyeOptics(eye, pupil_mm=args.pupil_mm, focus_m=args.focus_m,
-                     accommodation_d=args.accommodation_d, age_years=args.age,
-                     accommodation_max_d=args.accommodation_max_d,
-                     monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
-                     keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
-                     wavelengths_per_channel=wavelengths)
+    return dict(pupil_mm=args.pupil_mm, focus_m=args.focus_m,
+                accommodation_d=args.accommodation_d, age_years=args.age,
+                accommodation_max_d=args.accommodation_max_d,
+                monochromatic_nm=args.monochromatic_nm, lca=not args.no_lca,
+                keep_tilt=args.keep_tilt, correct=args.correct, sce=args.sce,
+                wavelengths_per_channel=wavelengths)
 
 
 def add_scene_optics(p):
