@@ -76,7 +76,8 @@ TRUNCATION_LIMIT = 0.99
 #: Default memory budget for one PSF's FFT buffers, bytes.
 DEFAULT_MAX_MEMORY_BYTES = 4 * 2**30
 
-#: Largest RMS phase step (rad) between pupil samples along the rim for 'bounded' PSFs.
+#: Largest phase step (rad) between pupil samples along the rim for 'bounded' PSFs, from the
+#: rim's mean radial slope (the part whose wrapped edge waves add up coherently).
 RIM_PHASE = 0.4
 
 #: Error of a window, as a fraction of its peak, per (rim phase step, rad)² (measured against an
@@ -363,9 +364,9 @@ def psf_from_coefficients(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arc
         rendering kernels use; 'double' is the default for PSFs returned to the user.
     aliasing : {'bounded', 'kernel'}
         'bounded' (default): the period is long enough that the window is within 1 % of peak of
-        the true (unaliased) PSF over the window. 'kernel': the Nyquist period alone, 2–8× cheaper
-        at large blur, peak errors up to ~10 % at the centre of strongly defocused PSFs but
-        ≲ 1 % in L1 (the error a convolution sees): what rendering kernels use
+        the true (unaliased) PSF over the window. 'kernel': the Nyquist period alone, up to ~100×
+        cheaper for small, strongly defocused windows, peak errors up to ~10 % at their centre
+        but ≤ 1.5 % in L1 (the error a convolution sees): what rendering kernels use
         (docs/psf_period.md).
 
     Returns
