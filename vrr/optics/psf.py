@@ -31,7 +31,7 @@ Sampling rules enforced (:class:`~vrr.errors.SamplingError` when a request canno
 - for PSFs returned as PSFs (``aliasing='bounded'``), the phase step along the pupil's rim is at
   most :data:`RIM_PHASE`: the rim's scatter wraps back onto the window coherently, and this keeps
   the window within 1 % of peak of the true PSF. Rendering kernels (``'kernel'``) skip it: their
-  L1 error is what a convolution sees, ≲ 1 % (docs/psf_period.md).
+  L1 error is what a convolution sees, ≤ 1.5 % (docs/psf_period.md).
 
 Energy: the returned window sums to 1; when it holds less than 99 % of the PSF's energy a
 :class:`TruncationWarning` says so (the renormalised kernel is then not the true PSF).
