@@ -2,7 +2,7 @@
 
 Run by hand (not part of the test suite)::
 
-    python benchmarks/lightfield.py [--quick]
+    python benchmarks/lightfield.py [--quick] [--speed]
 
 Scene (every figure): a textured plane at 4 m, a textured bar at 1 m in front of it and a
 textured square at 1.6 m, 96 × 128 px per view at f_px = 150 (pitch 1/150 rad), 9 × 9 views. The
@@ -140,6 +140,64 @@ def timed(fn, repeats):
     return best
 
 
+class NumpyStrips:
+    """The NumPy strip-wise separable shift-and-add that the compiled Refocuser replaced (the
+    same plan: per strip of rows and grid row, each view's whole-pixel slice times its two x
+    weights added into a float32 accumulator, the row's sum blended along y; four NumPy passes
+    per view), kept here as the baseline of the compiled loop."""
+
+    def __init__(self, lightfield, pad=16, strip=32):
+        self.lightfield, self.pad, self.strip = lightfield, pad, strip
+        self.padded = np.pad(lightfield.views, ((0, 0), (0, 0), (pad, pad), (pad, pad), (0, 0)),
+                             mode="edge")
+
+    def refocus(self, *, focus_m, aperture_mm, aperture="disc"):
+        lf = self.lightfield
+        weights = aperture_views(lf, aperture_mm=aperture_mm, aperture=aperture)
+        d = float(lf.disparity_px(focus_m))
+        r0, c0 = lf.centre_index
+        p = self.pad
+        assert int(math.ceil(max(r0, c0) * abs(d))) + 2 <= p
+        plan = []
+        for r in range(lf.rows):
+            row = []
+            for c in range(lf.cols):
+                wk = float(weights[r, c])
+                if wk > 0:
+                    start = p - (c - c0) * d
+                    i = int(math.floor(start))
+                    f = start - i
+                    row.append((self.padded[r, c], i, np.float32(wk * (1 - f)),
+                                np.float32(wk * f)))
+            if row:
+                start = p - (r - r0) * d
+                j = int(math.floor(start))
+                plan.append((row, j, np.float32(start - j)))
+        h, w, ch = lf.height, lf.width, lf.channels
+        out = np.empty((h, w, ch), np.float32)
+        for y0 in range(0, h, self.strip):
+            y1 = min(h, y0 + self.strip)
+            m = y1 - y0
+            acc = np.empty((m + 1, w, ch), np.float32)
+            tmp = np.empty((m + 1, w, ch), np.float32)
+            dest = out[y0:y1]
+            dest[:] = 0
+            for row, j, g in plan:
+                acc[:] = 0
+                for src, i, w0, w1 in row:
+                    block = src[j + y0:j + y1 + 1]
+                    np.multiply(block[:, i:i + w], w0, out=tmp)
+                    acc += tmp
+                    if w1:
+                        np.multiply(block[:, i + 1:i + 1 + w], w1, out=tmp)
+                        acc += tmp
+                np.multiply(acc[:m], np.float32(1) - g, out=tmp[:m])
+                dest += tmp[:m]
+                np.multiply(acc[1:], g, out=tmp[:m])
+                dest += tmp[:m]
+        return out
+
+
 class FourierSlice:
     """Ng's Fourier slice photography (2005), a benchmark prototype for the full square aperture
     (every view, equal weights): the 4-D spectrum prepared once (each view padded by edge
@@ -250,7 +308,7 @@ def fourier_figures(n):
     print("|---|---|---|---|---|")
     print(f"| Fourier slice (Ng 2005, 4×4 Kaiser–Bessel) | {t_ng:.3f} | {t_plain / t_ng:.1f}× | "
           f"{err(got, band)} | {err(got, plain)} |")
-    print(f"| Refocuser (separable, 1 thread) | {t_fast:.3f} | {t_plain / t_fast:.1f}× | "
+    print(f"| Refocuser (separable, compiled, 1 thread) | {t_fast:.3f} | {t_plain / t_fast:.1f}× | "
           f"{err(sep, band)} | {err(sep, plain)} |")
     print(f"| shift_and_add (per-view linear shift) | {t_plain:.3f} | 1.0× | {err(plain, band)} "
           "| 0 |")
@@ -271,6 +329,12 @@ def speed_figures(quick):
     prep = time.perf_counter() - t0
     focus, aperture = 1.5, 40.0
     d = lf.disparity_px(focus)
+    t0 = time.perf_counter()
+    fast.refocus(focus_m=focus, aperture_mm=aperture)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    strips = NumpyStrips(lf)
+    prep_strips = time.perf_counter() - t0
 
     def scipy_plain(aperture_mm=aperture, shape="disc"):
         weights = aperture_views(lf, aperture_mm=aperture_mm, aperture=shape)
@@ -282,25 +346,31 @@ def speed_figures(quick):
                                                     order=1, mode="nearest")
         return out
 
-    print(f"prepare once (views padded by {fast.pad} px on every side, "
-          f"{fast.padded.nbytes / 2**20:.0f} MiB): {prep:.2f} s; disparity of the focus "
-          f"{d:+.2f} px per view step")
+    print(f"prepare once: Refocuser {prep:.2f} s (loading numba and its compiled loop, from "
+          f"numba's cache if it was compiled before, else compiling it; nothing copied), then "
+          f"its first refocus {first:.3f} s; the NumPy strips {prep_strips:.2f} s (views padded "
+          f"by {strips.pad} px on every side, {strips.padded.nbytes / 2**20:.0f} MiB); "
+          f"disparity of the focus {d:+.2f} px per view step")
     print("\n| aperture | views | Refocuser, 1 thread (s) | Refocuser, 2 threads (s) | "
-          "shift_and_add, per-view NumPy shift (s) | scipy.ndimage.shift per view (s) | "
-          "Refocuser vs per-view shift | max |Refocuser − shift_and_add| |")
-    print("|---|---|---|---|---|---|---|---|")
+          "NumPy strips, the path it replaced (s) | shift_and_add, per-view NumPy shift (s) | "
+          "scipy.ndimage.shift per view (s) | Refocuser vs NumPy strips, vs per-view shift | "
+          "max |Refocuser − shift_and_add| |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for a, shape in ((aperture, "disc"), (1000.0, "square"), (aperture, "gaussian")):
         inside = int((aperture_views(lf, aperture_mm=a, aperture=shape) > 0).sum())
         opts = {"focus_m": focus, "aperture_mm": a, "aperture": shape}
         fast.threads = 1
-        t1 = timed(partial(fast.refocus, **opts), 3)
+        t1 = timed(partial(fast.refocus, **opts), 5)
         fast.threads = 2
-        t2 = timed(partial(fast.refocus, **opts), 3)
+        t2 = timed(partial(fast.refocus, **opts), 5)
+        t_strips = timed(partial(strips.refocus, **opts), 3)
         t_numpy = timed(partial(shift_and_add, lf, **opts), 1 if quick else 2)
         t_scipy = timed(partial(scipy_plain, a, shape), 1)
         err = np.abs(fast.refocus(**opts) - shift_and_add(lf, **opts)).max()
-        print(f"| {shape} {a:g} mm | {inside} | {t1:.3f} | {t2:.3f} | {t_numpy:.3f} | "
-              f"{t_scipy:.3f} | {t_numpy / min(t1, t2):.1f}× | {err:.1e} |")
+        best = min(t1, t2)
+        print(f"| {shape} {a:g} mm | {inside} | {t1:.3f} | {t2:.3f} | {t_strips:.3f} | "
+              f"{t_numpy:.3f} | {t_scipy:.3f} | {t_strips / best:.1f}×, {t_numpy / best:.1f}× | "
+              f"{err:.1e} |")
     depth = np.full((n, n), 2.5, np.float32)
     depth[:, : n // 2] = 1.2
     x, y = 2.5, -2.5
@@ -333,9 +403,13 @@ def speed_figures(quick):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller, fewer cases")
+    parser.add_argument("--speed", action="store_true", help="the speed section (4.) alone")
     args = parser.parse_args()
     print(f"# vrr light-field benchmark ({platform.machine()}, {os.cpu_count()} CPUs, "
-          f"numpy {np.__version__})")
+          f"numpy {np.__version__}, load average {os.getloadavg()[0]:.1f})")
+    if args.speed:
+        speed_figures(args.quick)
+        return
     h, w = (64, 88) if args.quick else (96, 128)
     scene = make_scene(h, w, 1.0 / 150)
     lf = vrr.lightfield_from_layers(scene, views=9, baseline_mm=26.0, focus_distance_m=2.0)

@@ -56,7 +56,7 @@ def test_a_focal_surface_on_the_scene_s_depth_puts_everything_in_focus():
 
 def test_the_fast_path_equals_shift_and_add():
     _, lf = _bars(20.0, focus_m=2.0)
-    fast = Refocuser(lf, pad_px=2, threads=2)
+    fast = Refocuser(lf, threads=2)
     for focus, aperture in [(1.0, 40.0), (3.0, 80.0), (math.inf, 60.0)]:
         np.testing.assert_allclose(fast.refocus(focus_m=focus, aperture_mm=aperture,
                                                 aperture="square"),

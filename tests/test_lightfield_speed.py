@@ -27,15 +27,16 @@ def _lf(views=5, baseline_mm=20.0):
 
 @pytest.mark.parametrize("aperture", ["disc", "square", "gaussian"])
 def test_refocuser_strips_and_threads_equal_per_view_shifting(aperture):
-    """Strips of 7 rows (the last one short) on 2 threads, whole and fractional shifts, a focus
-    that needs more padding than prepared (it pads again), and one view alone."""
+    """Strips of 7 rows (the last one short) on 2 threads, whole and fractional shifts, shifts
+    of several pixels at the edges, shifts wider than the frame (0.05 m: 39 px a view step
+    against 44 px: every tap an edge pixel), and one view alone."""
     lf = _lf()
-    fast = Refocuser(lf, pad_px=1, threads=2, strip_px=7)
-    for focus, a in [(1.0, 45.0), (2.0, 90.0), (0.3, 90.0), (math.inf, 30.0), (1.3, 5.0)]:
+    fast = Refocuser(lf, threads=2, strip_px=7)
+    for focus, a in [(1.0, 45.0), (2.0, 90.0), (0.3, 90.0), (math.inf, 30.0), (1.3, 5.0),
+                     (0.05, 90.0)]:
         want = shift_and_add(lf, focus_m=focus, aperture_mm=a, aperture=aperture)
         got = fast.refocus(focus_m=focus, aperture_mm=a, aperture=aperture)
         np.testing.assert_allclose(got, want, atol=2e-6, rtol=0)
-    assert fast.pad > 1  # 0.3 m moves content by more than the prepared pixel
 
 
 def test_refocuser_whole_pixel_shifts_are_exact_copies():

@@ -15,6 +15,7 @@ continuous-aperture thin lens. The measured gains are in docs/lightfield.md.
 from __future__ import annotations
 
 import math
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -120,8 +121,8 @@ def refocus(lightfield: LightField, *, focus_m, aperture_mm: float, aperture: st
         f"{lf.rows}×{lf.cols} views (baseline {lf.baseline_mm:g} mm)")
     d_focus = np.asarray(lf.disparity_px(focus), np.float32)
     if method == "levoy" or inside == 1:
-        if not surface:
-            return shift_and_add(lf, focus_m=focus, aperture_mm=a, aperture=aperture)
+        if not surface:  # the compiled shift-and-add (shift_and_add's result, 2·10⁻⁶)
+            return Refocuser(lf).refocus(focus_m=focus, aperture_mm=a, aperture=aperture)
         return _surface_shift_and_add(lf, d_focus, weights)
     disparity, source = centre_disparity(lf, depth_m)
     relative = disparity - d_focus  # disparity against the focal surface, per centre pixel
@@ -220,94 +221,63 @@ class Refocuser:
     separable shift-and-add, the same result as :func:`shift_and_add` (to float32 rounding:
     2·10⁻⁶ tested).
 
-    Preparing pads every view by edge replication on all four sides (memory: the views again,
-    plus the padding). A refocus splits each view's shift into whole pixels (a slice of the
-    padded copy, no copying) and a fraction, and works through the frame in strips of rows
-    small enough to stay in the CPU's cache: per grid row, the views' slices are summed with
-    their x fractions and weights folded in (two scaled adds into one float32 accumulator,
-    in place), and the row's sum is blended along y once. Strips run on ``threads`` threads
-    (NumPy releases the GIL in its loops). The measured times are in docs/lightfield.md.
+    A refocus splits each view's shift into whole pixels and a fraction and works through the
+    frame in strips of rows small enough to stay in the CPU's cache: per grid row, the views are
+    summed with their x fractions and weights folded in (one fused multiply-add per tap, edges
+    replicated in place, compiled: :mod:`vrr.lightfield.shift_add`), and the row's sum is
+    blended along y once. Strips run on ``threads`` threads. Preparing loads the compiled loop
+    (numba); nothing is copied. The measured times are in docs/lightfield.md.
 
     Parameters
     ----------
     lightfield : LightField
-    pad_px : int
-        Largest shift the padding holds, px; a refocus that needs more pads again.
     threads : int, optional
-        Default: 1 (on a shared 2-core machine a second thread measured no faster).
+        Default: the CPUs this process may use.
     strip_px : int
         Rows per strip (32: about 0.4 MB of accumulators per thread for 512 px RGB).
     """
 
-    def __init__(self, lightfield: LightField, *, pad_px: int = 16, threads: int | None = None,
+    def __init__(self, lightfield: LightField, *, threads: int | None = None,
                  strip_px: int = 32):
         if not isinstance(lightfield, LightField):
             raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
                                 f"{type(lightfield).__name__}")
-        self.lightfield = lightfield
-        self.threads = 1 if threads is None else max(1, int(threads))
-        self.strip = max(1, int(strip_px))
-        self._pad(int(pad_px))
+        from vrr.lightfield.shift_add import shift_add_rows
 
-    def _pad(self, pad: int) -> None:
-        self.pad = pad
-        self.padded = np.pad(self.lightfield.views,
-                             ((0, 0), (0, 0), (pad, pad), (pad, pad), (0, 0)), mode="edge")
+        self.lightfield = lightfield
+        self.threads = _usable_cpus() if threads is None else max(1, int(threads))
+        self.strip = max(1, int(strip_px))
+        lf = lightfield
+        self._rows = np.ascontiguousarray(lf.views, np.float32).reshape(
+            lf.rows, lf.cols, lf.height, lf.width * lf.channels)
+        self._kernel = shift_add_rows
+        one = np.ones((1, 1), np.float32)  # load (or compile) the loop now, not in a refocus
+        self._kernel(np.zeros((1, 1, 1, 1), np.float32), one, np.zeros(1, np.int64),
+                     np.zeros(1, np.float32), np.zeros(1, np.int64), np.zeros(1, np.float32),
+                     1, 0, 1, np.empty((1, 1), np.float32))
 
     def refocus(self, *, focus_m: float, aperture_mm: float, aperture: str = "disc"
                 ) -> np.ndarray:
         """As :func:`shift_and_add`: (H, W, C) float32."""
         lf = self.lightfield
         focus, a = _check(lf, focus_m, aperture_mm, aperture)
-        weights = aperture_views(lf, aperture_mm=a, aperture=aperture)
+        weights = aperture_views(lf, aperture_mm=a, aperture=aperture).astype(np.float32)
         d = float(lf.disparity_px(focus))
         r0, c0 = lf.centre_index
-        need = int(math.ceil(max(r0, c0) * abs(d))) + 2
-        if need > self.pad:
-            self._pad(need)
-        p = self.pad
-        plan = []  # per grid row: its y slice start and fraction, and its views
-        for r in range(lf.rows):
-            row = []
-            for c in range(lf.cols):
-                wk = float(weights[r, c])
-                if wk > 0:
-                    start = p - (c - c0) * d  # out(u) = view(u − dx), dx = (c − c0)·d
-                    i = int(math.floor(start))
-                    f = start - i
-                    row.append((self.padded[r, c], i, np.float32(wk * (1 - f)),
-                                np.float32(wk * f)))
-            if row:
-                start = p - (r - r0) * d
-                j = int(math.floor(start))
-                plan.append((row, j, np.float32(start - j)))
+        # out(u) = view(u − dx) with dx = (c − c0)·d: the view at u − dx, split into whole
+        # pixels and a fraction (rows alike).
+        x = -(np.arange(lf.cols) - c0) * d
+        y = -(np.arange(lf.rows) - r0) * d
+        x_start, y_start = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+        x_frac = (x - x_start).astype(np.float32)
+        y_frac = (y - y_start).astype(np.float32)
         h, w, ch = lf.height, lf.width, lf.channels
-        out = np.empty((h, w, ch), np.float32)
+        out = np.empty((h, w * ch), np.float32)
 
         def strip(k):
             y0 = k * self.strip
-            y1 = min(h, y0 + self.strip)
-            m = y1 - y0
-            acc = np.empty((m + 1, w, ch), np.float32)  # a grid row's sum, one row more for y
-            tmp = np.empty((m + 1, w, ch), np.float32)
-            dest = out[y0:y1]
-            dest[:] = 0
-            for row, j, g in plan:
-                acc[:] = 0
-                for src, i, w0, w1 in row:
-                    block = src[j + y0:j + y1 + 1]  # whole-pixel shifts: slices, no copies
-                    np.multiply(block[:, i:i + w], w0, out=tmp)
-                    acc += tmp
-                    if w1:
-                        np.multiply(block[:, i + 1:i + 1 + w], w1, out=tmp)
-                        acc += tmp
-                if g:
-                    np.multiply(acc[:m], np.float32(1) - g, out=tmp[:m])
-                    dest += tmp[:m]
-                    np.multiply(acc[1:], g, out=tmp[:m])
-                    dest += tmp[:m]
-                else:
-                    dest += acc[:m]
+            self._kernel(self._rows, weights, x_start, x_frac, y_start, y_frac, ch, y0,
+                         min(h, y0 + self.strip), out)
 
         strips = range((h + self.strip - 1) // self.strip)
         if self.threads == 1 or len(strips) == 1:
@@ -316,7 +286,14 @@ class Refocuser:
         else:
             with ThreadPoolExecutor(min(self.threads, len(strips))) as pool:
                 list(pool.map(strip, strips))
-        return out
+        return out.reshape(h, w, ch)
+
+
+def _usable_cpus() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 __all__ = ["refocus", "shift_and_add", "Refocuser", "aperture_views", "METHODS", "MAX_FILL"]
