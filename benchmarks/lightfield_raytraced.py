@@ -22,7 +22,8 @@ difference's variance). The same figures on exact layered light fields: benchmar
    a second, narrow light field (7 × 7 views over a 5 mm pupil, 96 × 72 px at f_px = 1000,
    framed on the bar's right edge against the back plane; zero disparity at the fixated 4 m),
    the bundled −3 D myope with its sphero-cylindrical correction, 5 mm pupil, chromatic
-   aberration off (so each pupil ray is one render). Truth: vrr.lightfield.eye.pupil_average
+   aberration on (each truth ray rendered once per channel with its chromatic shear; ``--no-lca``
+   turns it off: one render per ray). Truth: vrr.lightfield.eye.pupil_average
    over 256 rays whose views are Mitsuba renders from each ray's pupil point, the ray's shear
    and transverse aberration applied as a further sensor shift (so nothing is resampled), twice
    with different rays and seeds.
@@ -142,7 +143,7 @@ EYE = {"views": 7, "size": (96, 72), "pupil_mm": 5.0, "focus_m": 4.0, "focal_mm"
        "centre_m": (-0.12, 0.0)}  # f_px = 375/36·96 = 1000; the bar's right edge mid-frame
 
 
-def eye_figures(mi, out, spp, rays, quick, near_bar):
+def eye_figures(mi, out, spp, rays, quick, near_bar, lca=True):
     e = EYE
     scene = mi.load_dict(mlf.scene_dict(mi, near_bar=near_bar))
     near_m = 0.4 if near_bar else mlf.DEPTHS["bar"]
@@ -159,7 +160,7 @@ def eye_figures(mi, out, spp, rays, quick, near_bar):
           f"pupil (b = {baseline:.3f} mm), f_px {field.focal_px:g}, zero disparity at "
           f"{e['focus_m']:g} m; rendered in {time.perf_counter() - t0:.0f} s")
     optics = EyeOptics(Eye.from_file(str(HERE.parent / "wavefronts" / "case_myope_-3D.csv")),
-                       pupil_mm=e["pupil_mm"], focus_m=e["focus_m"], correct=True, lca=False)
+                       pupil_mm=e["pupil_mm"], focus_m=e["focus_m"], correct=True, lca=lca)
     a = optics.accommodation_d
     blur_px = e["pupil_mm"] * abs(a - 1.0 / near_m) * 1e-3 * field.focal_px
     band = edge_band(field.depth_m, width_px=max(3.0, blur_px / 2))
@@ -180,14 +181,19 @@ def eye_figures(mi, out, spp, rays, quick, near_bar):
     t_truth = time.perf_counter() - t0
     noise = errors(truths[0], truths[1], band=band)
     print(f"eye: myope −3 D corrected (its higher-order aberrations left), A = {a:.3f} D, "
-          f"5 mm pupil, no LCA; the nearest bar's blur {blur_px:.1f} px; edge band "
+          f"5 mm pupil, {'chromatic aberration on' if lca else 'no LCA'}; the nearest bar's blur "
+          f"{blur_px:.1f} px (in the eye's focused channel); edge band "
           f"{int(band.sum())} px of {band.size}; truth: 2 × {rays} rays × 16 spp Mitsuba "
-          f"renders, {t_truth:.0f} s")
+          f"renders ({'one per ray and channel' if lca else 'one per ray'}), {t_truth:.0f} s")
     print(f"truth's noise (mean of two, from their difference): "
           f"{20 * math.log10(1 / noise['rms']) + NOISE_OF_MEAN_DB:.1f} dB overall, "
           f"{20 * math.log10(1 / noise['band_rms']) + NOISE_OF_MEAN_DB:.1f} dB at edges\n")
-    print(f"| method | PSNR | edge band | PSNR, {MARGIN} px border left out | time s |")
-    print("|---|---|---|---|---|")
+    print(f"| method | PSNR | edge band | PSNR, {MARGIN} px border left out | away from edges and "
+          "border | time s |")
+    print("|---|---|---|---|---|---|")
+    away = ~band
+    away[:MARGIN] = away[-MARGIN:] = False
+    away[:, :MARGIN] = away[:, -MARGIN:] = False
     results = {}
     for label, views in (("light field (warped)", "warped"),
                          ("light field (lumigraph)", "lumigraph")):
@@ -203,14 +209,17 @@ def eye_figures(mi, out, spp, rays, quick, near_bar):
     for label, (img, dt) in results.items():
         err = errors(img, truth, band=band)
         inner = errors(img[MARGIN:-MARGIN, MARGIN:-MARGIN], truth[MARGIN:-MARGIN, MARGIN:-MARGIN])
-        scores[label] = (err["psnr_db"], 20 * math.log10(1 / err["band_rms"]), inner["psnr_db"])
+        off = errors(img, truth, band=away)["band_rms"]
+        scores[label] = (err["psnr_db"], 20 * math.log10(1 / err["band_rms"]), inner["psnr_db"],
+                         20 * math.log10(1 / off))
         print(f"| {label} | {scores[label][0]:.2f} | {scores[label][1]:.2f} | "
-              f"{scores[label][2]:.2f} | {dt:.2f} |")
+              f"{scores[label][2]:.2f} | {scores[label][3]:.2f} | {dt:.2f} |")
     sl = scores["slicing (centre view + depth)"]
     for label in ("light field (warped)", "light field (lumigraph)"):
         lf = scores[label]
         print(f"{label} over slicing: {lf[0] - sl[0]:+.2f} dB overall, {lf[1] - sl[1]:+.2f} dB "
-              f"at edges, {lf[2] - sl[2]:+.2f} dB with the border left out")
+              f"at edges, {lf[2] - sl[2]:+.2f} dB with the border left out, "
+              f"{lf[3] - sl[3]:+.2f} dB away from edges and border")
 
 
 def vrr_read(out):
@@ -227,6 +236,8 @@ def main():
     parser.add_argument("--eye-rays", type=int, default=256,
                         help="pupil rays of each of the eye's two truths")
     parser.add_argument("--only", choices=("eye",), help="run only this part")
+    parser.add_argument("--no-lca", action="store_true",
+                        help="the eye without chromatic aberration (one render per truth ray)")
     parser.add_argument("--lens-spp", type=int, default=512,
                         help="samples per pixel of the thin-lens references")
     args = parser.parse_args()
@@ -242,7 +253,7 @@ def main():
         for near_bar in (False, True):
             with tempfile.TemporaryDirectory() as tmp:
                 eye_figures(mi, Path(tmp) / "eye_lf", args.spp, args.eye_rays, args.quick,
-                            near_bar)
+                            near_bar, lca=not args.no_lca)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.keep) if args.keep else Path(tmp) / "mitsuba_lf"
@@ -261,7 +272,8 @@ def main():
     refocus_figures(mi, scene, lf, depth_est, args.lens_spp, args.quick)
     for near_bar in (False, True):
         with tempfile.TemporaryDirectory() as tmp:
-            eye_figures(mi, Path(tmp) / "eye_lf", args.spp, args.eye_rays, args.quick, near_bar)
+            eye_figures(mi, Path(tmp) / "eye_lf", args.spp, args.eye_rays, args.quick, near_bar,
+                        lca=not args.no_lca)
     return 0
 
 
