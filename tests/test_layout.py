@@ -25,6 +25,7 @@ LAYERS = [
     ["vrr.engine.slicing", "vrr.engine.blur", "vrr.engine.strips", "vrr.engine.composite",
      "vrr.engine.tiles"],
     ["vrr.lightfield.field", "vrr.lightfield.resample", "vrr.lightfield.formats",
+     "vrr.lightfield.warp",
      "vrr.lightfield.aperture", "vrr.lightfield.synthetic", "vrr.lightfield.depth",
      "vrr.lightfield.views", "vrr.lightfield.refocus", "vrr.lightfield.eye",
      "vrr.lightfield.heidrich", "vrr.lightfield"],

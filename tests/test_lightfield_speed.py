@@ -1,6 +1,7 @@
 """The prepared fast paths give the plain paths' results: the strip-wise separable Refocuser
 against per-view shift-and-add (to float32 rounding), the prepared lumigraph against
-``lumigraph_view`` (identical). No timing here: speed is in benchmarks/lightfield.py."""
+``lumigraph_view`` (identical) and a whole-frame NumPy lumigraph, the compiled forward warp
+against NumPy's. No timing here: speed is in benchmarks/lightfield.py."""
 
 import math
 
@@ -47,12 +48,59 @@ def test_refocuser_whole_pixel_shifts_are_exact_copies():
     np.testing.assert_array_equal(one, lf.centre_view)
 
 
+def _numpy_forward_warp(d, sx, sy):
+    """The forward warp in NumPy (vrr's first implementation, landing points in float64): the
+    reference for the compiled one."""
+    d = np.asarray(d, np.float32)
+    h, w = d.shape
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    u, v = cols - sx * d.astype(np.float64), rows + sy * d.astype(np.float64)
+    out = np.full(h * w, -np.inf, np.float32)
+    for du in (np.floor(u), np.ceil(u)):
+        for dv in (np.floor(v), np.ceil(v)):
+            ok = (du >= 0) & (du < w) & (dv >= 0) & (dv < h)
+            np.maximum.at(out, dv[ok].astype(np.intp) * w + du[ok].astype(np.intp), d[ok])
+    out = out.reshape(h, w)
+    holes = ~np.isfinite(out)
+    while holes.any():
+        padded = np.pad(np.where(holes, np.inf, out), 1, mode="edge")
+        around = np.min([padded[1 + a:h + 1 + a, 1 + b:w + 1 + b] for a in (-1, 0, 1)
+                         for b in (-1, 0, 1)], axis=0)
+        fill = holes & np.isfinite(around)
+        if not fill.any():
+            break
+        out[fill] = around[fill]
+        holes &= ~fill
+    out[holes] = d[holes]
+    return out
+
+
+def test_the_compiled_forward_warp_equals_the_numpy_splat():
+    """Nearest surface first, cracks closed, disocclusions filled from behind ring by ring:
+    exactly NumPy's result on dyadic disparities (every landing point exact, whole-pixel ones
+    included), and on arbitrary ones wherever no landing point lies within rounding of a pixel
+    boundary (all but a few pixels); a shift that throws everything off the frame keeps the
+    centre map."""
+    rng = np.random.default_rng(3)
+    d = np.full((23, 31), -0.5, np.float32)
+    d[5:15, 8:14] = 2.25  # a near block: occludes, and leaves a disocclusion beside it
+    d[12:20, 20:27] = np.round(rng.uniform(-1, 3, (8, 7)) * 8) / 8  # a rough, stretched patch
+    for sx, sy in [(1.0, 0.0), (-2.5, 1.75), (0.25, -3.0), (4.0, 4.0)]:
+        np.testing.assert_array_equal(forward_warp_disparity(d, steps_x=sx, steps_y=sy),
+                                      _numpy_forward_warp(d, sx, sy))
+    smooth = rng.uniform(-2, 3, (40, 50)).astype(np.float32)
+    got = forward_warp_disparity(smooth, steps_x=0.37, steps_y=-1.29)
+    assert np.mean(got == _numpy_forward_warp(smooth, 0.37, -1.29)) > 0.999
+    far = d + 4  # every disparity ≥ 3.5 px: a shift of 100 steps throws all off the frame
+    np.testing.assert_array_equal(forward_warp_disparity(far, steps_x=100.0, steps_y=0.0), far)
+
+
 def _plain_lumigraph(lf, x_mm, y_mm, k=4):
     """The lumigraph as first written: every candidate view warped and sampled over the whole
     frame by vrr.lightfield.resample.sample (the reference for the prepared viewer)."""
     disparity = lf.disparity_px(lf.depth_m).astype(np.float32)
     sx, sy = x_mm / lf.baseline_mm, y_mm / lf.baseline_mm
-    target = forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)
+    target = _numpy_forward_warp(disparity, sx, sy)
     h, w = lf.height, lf.width
     cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     pos = lf.positions_mm() / lf.baseline_mm
@@ -63,7 +111,7 @@ def _plain_lumigraph(lf, x_mm, y_mm, k=4):
         u = cols + (sx - pos[r, c, 0]) * target
         v = rows - (sy - pos[r, c, 1]) * target
         where.append((u, v))
-        own = forward_warp_disparity(disparity, steps_x=pos[r, c, 0], steps_y=pos[r, c, 1])
+        own = _numpy_forward_warp(disparity, pos[r, c, 0], pos[r, c, 1])
         seen = sample(own[..., None], u, v)[..., 0]
         inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
         visible.append((seen <= target + OCCLUSION_TOLERANCE_PX) & inside)
@@ -87,13 +135,14 @@ def _plain_lumigraph(lf, x_mm, y_mm, k=4):
     return out / total[..., None]
 
 
-def test_prepared_lumigraph_equals_plain_per_view_sampling():
-    """One viewer for several positions (its per-view maps reused, pixels that have their views
-    left out of farther ones) gives the plain whole-frame computation's images, to 1e-6, and
-    lumigraph_view's exactly; content moves 3 px per view step against the far plane, so views
-    are occluded and disoccluded near the bar."""
+@pytest.mark.parametrize("threads", [1, 2])
+def test_prepared_lumigraph_equals_plain_per_view_sampling(threads):
+    """One viewer for several positions (its per-view maps reused; the compiled pass per pixel,
+    on one thread and on two over strips) gives the plain whole-frame NumPy computation's
+    images, to 1e-6, and lumigraph_view's exactly; content moves 3 px per view step against the
+    far plane, so views are occluded and disoccluded near the bar."""
     lf = _lf(baseline_mm=30.0)
-    viewer = LumigraphViewer(lf)
+    viewer = LumigraphViewer(lf, threads=threads)
     for x, y in [(15.0, 15.0), (-37.0, 12.0), (60.0, -60.0), (15.0, 15.0), (0.0, 0.0)]:
         got = viewer.view(x_mm=x, y_mm=y)
         np.testing.assert_allclose(got, _plain_lumigraph(lf, x, y), atol=1e-6, rtol=0)

@@ -31,36 +31,16 @@ _PREFILTER_SIGMA_PX = 1.0
 def forward_warp_disparity(disparity_px, *, steps_x: float, steps_y: float) -> np.ndarray:
     """The centre view's disparity map as seen from the camera-plane point (x, y) = (steps_x,
     steps_y)·b: each pixel moves to (column − steps_x·d, row + steps_y·d) and the nearest
-    surface (largest d) wins where several land; pixels no surface reaches (disocclusions) take
-    the farthest neighbouring value (what is uncovered lies behind). (H, W) float32."""
+    surface (largest d) wins where several land (each lands on the up to four pixels around its
+    point, so a stretched surface leaves no cracks); pixels no surface reaches (disocclusions)
+    take the farthest neighbouring value (what is uncovered lies behind), ring by ring inwards.
+    (H, W) float32."""
     d = np.asarray(disparity_px, dtype=np.float32)
-    h, w = d.shape
     if steps_x == 0 and steps_y == 0:
         return d.copy()
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    u = cols - steps_x * d
-    v = rows + steps_y * d
-    out = np.full(h * w, -np.inf, np.float32)
-    # splat to the pixels around each landing point, so a stretched surface leaves no cracks
-    for du in (np.floor(u), np.ceil(u)):
-        for dv in (np.floor(v), np.ceil(v)):
-            ok = (du >= 0) & (du < w) & (dv >= 0) & (dv < h)
-            index = (dv[ok].astype(np.intp) * w + du[ok].astype(np.intp))
-            np.maximum.at(out, index, d[ok])
-    out = out.reshape(h, w)
-    holes = ~np.isfinite(out)
-    for _ in range(max(h, w)):
-        if not holes.any():
-            break
-        padded = np.pad(np.where(holes, np.inf, out), 1, mode="edge")
-        around = np.min([padded[1 + a:h + 1 + a, 1 + b:w + 1 + b] for a in (-1, 0, 1)
-                         for b in (-1, 0, 1)], axis=0)
-        fill = holes & np.isfinite(around)
-        out[fill] = around[fill]
-        holes &= ~fill
-    if holes.any():  # nothing at all landed: keep the centre map there
-        out[holes] = d[holes]
-    return out
+    from vrr.lightfield.warp import forward_warp  # compiled loops (numba): loaded when used
+
+    return forward_warp(d, steps_x, steps_y)
 
 
 class _FourierShifter:

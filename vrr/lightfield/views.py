@@ -186,45 +186,16 @@ def lumigraph_view(lightfield: LightField, *, x_mm: float, y_mm: float, depth_m=
     return viewer.view(x_mm=x_mm, y_mm=y_mm, explain=explain)
 
 
-class _Bilinear:
-    """Bilinear samples at points (u, v), px, edge pixels replicated, as
-    :func:`vrr.lightfield.resample.sample` gives them (in float32 arithmetic: to 1e-6), with the
-    taps found once for several images."""
-
-    def __init__(self, u, v, h, w):
-        u = np.clip(np.asarray(u, dtype=np.float32), 0, w - 1)
-        v = np.clip(np.asarray(v, dtype=np.float32), 0, h - 1)
-        u0 = np.minimum(np.floor(u), max(w - 2, 0))
-        v0 = np.minimum(np.floor(v), max(h - 2, 0))
-        self.fu, self.fv = u - u0, v - v0
-        self.i00 = v0.astype(np.intp) * w + u0.astype(np.intp)
-        self.du = 1 if w > 1 else 0
-        self.dv = w if h > 1 else 0
-
-    def __call__(self, flat):
-        """Samples of an image given as (H·W,) or (C, H·W) rows (channels first: the weights
-        then run along the long axis)."""
-        take, i = np.take, self.i00
-        top = take(flat, i, axis=-1)
-        top += self.fu * (take(flat, i + self.du, axis=-1) - top)
-        i = i + self.dv
-        bottom = take(flat, i, axis=-1)
-        bottom += self.fu * (take(flat, i + self.du, axis=-1) - bottom)
-        bottom -= top
-        bottom *= self.fv
-        top += bottom
-        return top
-
-
 class LumigraphViewer:
     """The lumigraph of :func:`lumigraph_view`, prepared for many new views of one light field.
 
     What does not change between views is kept: the centre view's disparity (given, the light
     field's own, or estimated once), and each data view's own disparity map (forward-warped the
-    first time a view is needed; the occlusion test's cost). A new view then warps the disparity
-    once to its position and samples only the pixels that still need a visible view: once a pixel
-    has k + 1 visible views, farther views get weight 0 there. Samples are bilinear in float32
-    arithmetic: the images equal the plain per-view sampling to 1e-6 (tested). Memory: one
+    first time a view is a candidate; the occlusion test's). A new view then warps the disparity
+    once to its position and makes one compiled pass over its pixels
+    (:func:`vrr.lightfield.warp.lumigraph_blend`): per pixel, the candidate views nearest first
+    until k + 1 see the point (bilinear taps of their own maps), then the weights and the colour
+    taps of those before the cut-off. Samples are bilinear in float32 arithmetic. Memory: one
     (H, W) float32 map per data view used.
 
     Parameters
@@ -234,88 +205,53 @@ class LumigraphViewer:
         The centre view's depth, metres (default as in :func:`lumigraph_view`).
     neighbours : int
         How many visible views blend into each pixel.
+    threads : int
+        Threads for a view's pass over its pixels (strips of rows).
     """
 
-    def __init__(self, lightfield: LightField, *, depth_m=None, neighbours: int = 4):
+    def __init__(self, lightfield: LightField, *, depth_m=None, neighbours: int = 4,
+                 threads: int = 1):
         if not isinstance(lightfield, LightField):
             raise VrrInputError(f"`lightfield` must be a vrr.LightField; got "
                                 f"{type(lightfield).__name__}")
         self.lightfield = lightfield
         self.neighbours = check_count(neighbours, "neighbours")
+        self.threads = check_count(threads, "threads")
         self.disparity, self.source = centre_disparity(lightfield, depth_m)
         self.own_maps = {}  # (r, c) -> the view's own disparity, (H·W,) float32
-        h, w = lightfield.height, lightfield.width
-        cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        self._cols, self._rows = cols.ravel(), rows.ravel()
+        lf = lightfield
+        # every view's slot; the memory of one is taken when it is first written
+        self._own = np.empty((lf.rows, lf.cols, lf.height, lf.width), np.float32)
 
     def own_disparity(self, r: int, c: int) -> np.ndarray:
         """View (r, c)'s own disparity map, (H, W) float32 (the centre map forward-warped)."""
         if (r, c) not in self.own_maps:
             pos = self.lightfield.positions_mm()[r, c] / self.lightfield.baseline_mm
-            own = forward_warp_disparity(self.disparity, steps_x=pos[0], steps_y=pos[1])
-            self.own_maps[r, c] = own.ravel()
-        return self.own_maps[r, c].reshape(self.lightfield.height, self.lightfield.width)
+            self._own[r, c] = forward_warp_disparity(self.disparity, steps_x=pos[0],
+                                                     steps_y=pos[1])
+            self.own_maps[r, c] = self._own[r, c].ravel()
+        return self._own[r, c]
 
     def view(self, *, x_mm: float, y_mm: float, explain=None) -> np.ndarray:
         """The new view at (x, y) mm on the camera plane: (H, W, C) float32."""
+        from vrr.lightfield.warp import lumigraph_blend  # compiled loops (numba)
+
         lf = self.lightfield
         x, y, sx, sy = _check(lf, x_mm, y_mm)
         k = self.neighbours
         if explain is not None:
             explain(f"lumigraph at ({x:g}, {y:g}) mm from the {k} nearest visible views; depth: "
                     f"{self.source}")
-        h, w = lf.height, lf.width
-        target = forward_warp_disparity(self.disparity, steps_x=sx, steps_y=sy).ravel()
+        target = forward_warp_disparity(self.disparity, steps_x=sx, steps_y=sy)
         pos = lf.positions_mm() / lf.baseline_mm  # view positions in steps
         order = sorted((float(np.hypot(pos[r, c, 0] - sx, pos[r, c, 1] - sy)), r, c)
                        for r in range(lf.rows) for c in range(lf.cols))
         order = order[:max(k + 1, min(len(order), 4 * k + 4))]  # farther views never needed
-        count = np.zeros(h * w, np.int32)
-        beyond = np.full(h * w, np.inf, np.float32)  # distance of each pixel's (k+1)-th view
-        steps = []  # per view used: its pixels still needing views, which see it, the taps
-        for d, r, c in order:  # nearest first, until every pixel has k + 1 visible views
-            full = count.max() <= k  # every pixel still needs views: slices, not index lists
-            active = slice(None) if full else np.flatnonzero(count <= k)
-            ox, oy = sx - pos[r, c, 0], sy - pos[r, c, 1]
-            t = target[active]
-            u = self._cols[active] + ox * t  # the desired point in view (r, c)
-            v = self._rows[active] - oy * t
-            taps = _Bilinear(u, v, h, w)
+        for _, r, c in order:
             self.own_disparity(r, c)
-            seen = taps(self.own_maps[r, c])
-            inside = (u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)
-            visible = (seen <= t + OCCLUSION_TOLERANCE_PX) & inside
-            count[active] += visible
-            now = visible & (count[active] == k + 1)
-            beyond[np.flatnonzero(now) if full else active[now]] = d
-            steps.append((d, r, c, active, visible, taps))
-            if count.min() > k:
-                break
-        beyond = np.where(np.isfinite(beyond), beyond,
-                          np.float32(steps[-1][0]) + np.float32(1.0))
-        eps = np.float32(1e-3)
-        out = np.zeros((lf.channels, h * w), np.float32)  # channels first, as sampled
-        total = np.zeros(h * w, np.float32)
-        for d, r, c, active, visible, taps in steps:
-            far = beyond[active]
-            wk = np.where(visible & (d < far), np.maximum(0, 1 - d / far) / (d + eps), 0)
-            wk = wk.astype(np.float32)
-            if not wk.any():
-                continue
-            out[:, active] += wk * taps(self.channels_first(r, c))
-            total[active] += wk
-        none = np.flatnonzero(total <= 0)
-        if none.size:  # no view sees the point: take the nearest one, occluded or not
-            _, r, c, _, _, taps = steps[0]
-            out[:, none] = taps(self.channels_first(r, c))[:, none]
-            total[none] = 1.0
-        out /= total
-        return np.ascontiguousarray(out.T).reshape(h, w, lf.channels)
-
-    def channels_first(self, r: int, c: int) -> np.ndarray:
-        """View (r, c) as (C, H·W) float32 rows."""
-        view = self.lightfield.views[r, c]
-        return np.ascontiguousarray(np.moveaxis(view, -1, 0)).reshape(view.shape[-1], -1)
+        order = [(d, r, c, sx - pos[r, c, 0], sy - pos[r, c, 1]) for d, r, c in order]
+        return lumigraph_blend(target, lf.views, self._own, order, neighbours=k,
+                               tolerance_px=OCCLUSION_TOLERANCE_PX, threads=self.threads)
 
 
 __all__ = ["bilinear_view", "levoy_view", "lumigraph_view", "LumigraphViewer",
