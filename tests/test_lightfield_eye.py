@@ -14,8 +14,10 @@ import pytest
 from scipy import ndimage
 
 from vrr.errors import VrrInputError
-from vrr.lightfield.eye import diffraction_note, pupil_average, see_through
+from vrr.lightfield.depth import forward_warp_disparity
+from vrr.lightfield.eye import diffraction_note, pupil_average, see_through, warped_view_at
 from vrr.lightfield.field import LightField
+from vrr.lightfield.resample import sample
 from vrr.lightfield.synthetic import layered_view, lightfield_from_layers
 from vrr.methods.reference import render_reference
 from vrr.optics.camera import disc_kernel
@@ -243,3 +245,50 @@ def test_the_eye_through_a_layered_light_field_matches_the_reference_on_the_laye
     flat = scene_from_arrays(field.centre_view, field.depth_m, pixel_pitch_rad=1.5e-3)
     sliced = errors(simulate(flat, eye, **opts), ref, band=band)
     assert seen["band_rms"] < sliced["band_rms"]
+
+
+def _numpy_warped_view(field, disparity, x, y, dcol, drow, tolerance=0.35):
+    """warped_view_at's view in NumPy (its first implementation, whole-frame samples by
+    vrr.lightfield.resample.sample): the reference for the compiled pass."""
+    r0, c0 = field.centre_index
+    b = field.baseline_mm
+    sx, sy = x / b, y / b
+    cols, rows = np.meshgrid(np.arange(field.width, dtype=np.float32),
+                             np.arange(field.height, dtype=np.float32))
+    u, v = cols + np.float32(dcol), rows + np.float32(drow)
+    d = sample(forward_warp_disparity(disparity, steps_x=sx, steps_y=sy)[..., None], u, v)[..., 0]
+    near = sorted(((kx, ky) for kx in (math.floor(sx), math.floor(sx) + 1)
+                   for ky in (math.floor(sy), math.floor(sy) + 1)
+                   if abs(kx) <= c0 and abs(ky) <= r0),
+                  key=lambda k: (k[0] - sx) ** 2 + (k[1] - sy) ** 2)[:2]
+    out = hidden = None
+    for kx, ky in near:
+        uk, vk = u + np.float32(sx - kx) * d, v - np.float32(sy - ky) * d
+        own = sample(forward_warp_disparity(disparity, steps_x=kx, steps_y=ky)[..., None],
+                     uk, vk)[..., 0]
+        img = sample(field.views[r0 - ky, c0 + kx], uk, vk, cubic=True)
+        if out is None:
+            out, hidden = img, own > d + tolerance
+        else:
+            sees = hidden & ~(own > d + tolerance)
+            out[sees] = img[sees]
+    return out
+
+
+def test_the_compiled_warped_views_equal_numpy_sampling():
+    """The eye's default views (the nearest data view carried to the pupil point by depth, the
+    second-nearest where the nearest sees an occluder), compiled, against whole-frame NumPy
+    samples: to float32 rounding, at pupil points between views, on a data view, and with
+    shifts that reach past the frame; the bar moves 4.5 px per view step against the far plane,
+    so the second view is read beside it (48 pixels at the first point)."""
+    h, w = 24, 32
+    far = plane(texture("brick", shape=(h, w)), depth_m=4.0)
+    near = bar((h, w), depth_m=1.0, columns=(12, 20), rgb=texture("astronaut", shape=(h, w)))
+    field = lightfield_from_layers(layered_scene([near, far], pixel_pitch_rad=0.01), views=5,
+                                   baseline_mm=60.0, focus_distance_m=2.0)
+    disparity = field.disparity_px(field.depth_m).astype(np.float32)
+    view_at = warped_view_at(field, disparity)
+    for x, y, dcol, drow in [(26.0, -16.0, 0.3, -0.6), (-82.0, 44.0, -2.5, 1.25),
+                             (60.0, 0.0, 0.0, 0.0), (104.0, 110.0, 40.0, -3.7)]:
+        want = _numpy_warped_view(field, disparity, x, y, dcol, drow)
+        np.testing.assert_allclose(view_at(x, y, dcol, drow), want, atol=2e-6, rtol=0)

@@ -167,14 +167,13 @@ def warped_view_at(field: LightField, disparity_px) -> Callable:
     read there once by Keys's cubic convolution (no second resampling). Where view k's own
     surface there is nearer (by :data:`vrr.lightfield.views.OCCLUSION_TOLERANCE_PX`: it sees an
     occluder, not the point) the second-nearest view, on the point's side, is read instead
-    when it sees the point."""
+    when it sees the point. One compiled pass per call (:func:`vrr.lightfield.warp.
+    warped_read`)."""
     from vrr.lightfield.depth import forward_warp_disparity
     from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX
 
     r0, c0 = field.centre_index
     b = field.baseline_mm
-    h, w = field.height, field.width
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     disparity = np.asarray(disparity_px, np.float32)
     warps: dict = {}  # disparity seen from each data view (fixed) and from the last pupil point
 
@@ -198,28 +197,15 @@ def warped_view_at(field: LightField, disparity_px) -> Callable:
     last: list = []
 
     def view_at(x, y, dcol, drow):
+        from vrr.lightfield.warp import warped_read  # compiled loops (numba)
+
         sx, sy = x / b, y / b
         if last and last[0] != (sx, sy):  # forget the previous pupil point's warp
             warps.pop((float(last[0][0]), float(last[0][1])), None)
         last[:] = [(sx, sy)]
-        u, v = cols + np.float32(dcol), rows + np.float32(drow)
-        d = sample(warp(sx, sy)[..., None], u, v)[..., 0]
-        out = None
-        for kx, ky in grid(sx, sy):
-            ox, oy = np.float32(sx - kx), np.float32(sy - ky)
-            uk, vk = u + ox * d, v - oy * d
-            img = sample(field.views[r0 - ky, c0 + kx], uk, vk, cubic=True)
-            if out is None:
-                out = img
-                own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
-                hidden = own > d + OCCLUSION_TOLERANCE_PX
-                if not hidden.any():
-                    break
-                continue
-            own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
-            sees = hidden & ~(own > d + OCCLUSION_TOLERANCE_PX)
-            out[sees] = img[sees]
-        return out
+        near = [(field.views[r0 - ky, c0 + kx], warp(kx, ky), sx - kx, sy - ky)
+                for kx, ky in grid(sx, sy)]
+        return warped_read(warp(sx, sy), dcol, drow, *near, tolerance_px=OCCLUSION_TOLERANCE_PX)
 
     return view_at
 

@@ -229,4 +229,98 @@ def lumigraph_blend(target_px, views, own_px, order, *, neighbours: int, toleran
     return out
 
 
-__all__ = ["forward_warp", "lumigraph_blend"]
+@numba.njit(**_JIT)
+def _keys_taps(x, n):
+    """Keys's cubic convolution (a = −1/2) at ``x`` px along an axis of ``n`` pixels, edge
+    pixels replicated: the first tap's index (of four, clamped by the caller) and the weights,
+    as vrr.lightfield.resample.sample(cubic=True) takes them."""
+    x = min(max(x, np.float32(-1.0)), np.float32(n))
+    x0 = math.floor(x)
+    t = x - np.float32(x0)
+    t2 = t * t
+    t3 = t2 * t
+    half = np.float32(0.5)
+    return (int(x0) - 1, -half * t3 + t2 - half * t, np.float32(1.5) * t3 - np.float32(2.5) * t2
+            + np.float32(1.0), np.float32(-1.5) * t3 + np.float32(2.0) * t2 + half * t,
+            half * t3 - half * t2)
+
+
+@numba.njit(**_JIT)
+def _bilinear_at(image, u, v):
+    """``image`` (H, W) at (u, v) px, edge pixels replicated (resample.sample's bilinear)."""
+    h, w = image.shape
+    u = min(max(u, np.float32(0.0)), np.float32(w - 1))
+    v = min(max(v, np.float32(0.0)), np.float32(h - 1))
+    j0, i0 = min(int(u), max(w - 2, 0)), min(int(v), max(h - 2, 0))
+    j1, i1 = min(j0 + 1, w - 1), min(i0 + 1, h - 1)
+    fu, fv = u - np.float32(j0), v - np.float32(i0)
+    one = np.float32(1.0)
+    top = image[i0, j0] * (one - fu) + image[i0, j1] * fu
+    bottom = image[i1, j0] * (one - fu) + image[i1, j1] * fu
+    return top * (one - fv) + bottom * fv
+
+
+@numba.njit(**_JIT)
+def _warped_rows(point, view_a, own_a, oxa, oya, view_b, own_b, oxb, oyb, two, dcol, drow,
+                 tolerance, out):
+    h, w = point.shape
+    channels = out.shape[2]
+    wu = np.empty(4, np.float32)
+    wv = np.empty(4, np.float32)
+    cols = np.empty(4, np.int64)
+    for i in range(h):
+        v = np.float32(i) + drow
+        for j in range(w):
+            u = np.float32(j) + dcol
+            d = _bilinear_at(point, u, v)  # the disparity of the point seen there
+            uk, vk = u + oxa * d, v - oya * d
+            view = view_a
+            if two and _bilinear_at(own_a, uk, vk) > d + tolerance:  # view a sees an occluder
+                ub, vb = u + oxb * d, v - oyb * d
+                if not _bilinear_at(own_b, ub, vb) > d + tolerance:
+                    view, uk, vk = view_b, ub, vb
+            c0, wu[0], wu[1], wu[2], wu[3] = _keys_taps(uk, w)
+            r0, wv[0], wv[1], wv[2], wv[3] = _keys_taps(vk, h)
+            for a in range(4):
+                cols[a] = min(max(c0 + a, 0), w - 1)
+            for ch in range(channels):
+                acc = np.float32(0.0)
+                for b in range(4):
+                    r = min(max(r0 + b, 0), h - 1)
+                    line = np.float32(0.0)
+                    for a in range(4):
+                        line += wu[a] * view[r, cols[a], ch]
+                    acc += wv[b] * line
+                out[i, j, ch] = acc
+
+
+def warped_read(point_px, dcol: float, drow: float, nearest, second=None, *,
+                tolerance_px: float) -> np.ndarray:
+    """The loops of :func:`vrr.lightfield.eye.warped_view_at`: (H, W, C) float32.
+
+    Parameters
+    ----------
+    point_px : ndarray (H, W) float32
+        The disparity seen from the pupil point (px per view step), read bilinearly at every
+        pixel + (dcol, drow) px.
+    nearest, second : (view (H, W, C), own disparity (H, W), ox, oy)
+        The nearest data view and (optional) the second one: the image, its own disparity map,
+        and the pupil point minus the view's position in view steps (x right, y up). The point
+        of disparity d lies in the view at (column + dcol + ox·d, row + drow − oy·d), read there
+        by Keys's cubic convolution; from the second view where the nearest one's own surface
+        is nearer by more than ``tolerance_px`` and the second's is not.
+    """
+    point = np.ascontiguousarray(point_px, dtype=np.float32)
+    view_a, own_a, oxa, oya = nearest
+    two = second is not None
+    view_b, own_b, oxb, oyb = second if two else nearest
+    out = np.empty(view_a.shape, np.float32)
+    f32 = np.float32
+    _warped_rows(point, np.ascontiguousarray(view_a, f32), np.ascontiguousarray(own_a, f32),
+                 f32(oxa), f32(oya), np.ascontiguousarray(view_b, f32),
+                 np.ascontiguousarray(own_b, f32), f32(oxb), f32(oyb), two, f32(dcol), f32(drow),
+                 f32(tolerance_px), out)
+    return out
+
+
+__all__ = ["forward_warp", "lumigraph_blend", "warped_read"]
