@@ -256,6 +256,71 @@ def fourier_figures(n):
           "| 0 |")
 
 
+def median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def new_view_figures(lf, depth, x, y, repeats=7):
+    """Prepared lumigraph views: the compiled pass (vrr.lightfield.warp) against the former
+    NumPy passes (benchmarks/lumigraph_numpy.py), medians of ``repeats``, in alternation."""
+    import subprocess
+    import sys
+
+    from lumigraph_numpy import NumpyLumigraph
+
+    load = ("import time; t = time.perf_counter(); import numpy as np, vrr; "
+            "lf = vrr.LightField(np.ones((3, 3, 8, 8, 3), np.float32), 1.0, 0.01, 2.0); "
+            "vrr.lumigraph_view(lf, x_mm=0.5, y_mm=0.5, depth_m=np.ones((8, 8))); "
+            "print(time.perf_counter() - t)")
+    t_load = float(subprocess.run([sys.executable, "-c", load], capture_output=True, text=True,
+                                  check=True).stdout)
+    t0 = time.perf_counter()
+    first_call = lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth)
+    t_once = time.perf_counter() - t0
+    t_once_again = median_time(lambda: lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth), 1)
+    viewers = {"compiled, 1 thread": LumigraphViewer(lf, depth_m=depth),
+               "compiled, 2 threads": LumigraphViewer(lf, depth_m=depth, threads=2),
+               "NumPy (former)": NumpyLumigraph(lf, depth_m=depth)}
+    first, again, other = {}, {name: [] for name in viewers}, {}
+    for name, viewer in viewers.items():
+        t0 = time.perf_counter()
+        viewer.view(x_mm=x, y_mm=y)
+        first[name] = time.perf_counter() - t0
+    for _ in range(repeats):  # the viewers in alternation: the machine's load is shared alike
+        for name, viewer in viewers.items():
+            t0 = time.perf_counter()
+            viewer.view(x_mm=x, y_mm=y)
+            again[name].append(time.perf_counter() - t0)
+    for name, viewer in viewers.items():
+        other[name] = median_time(lambda v=viewer: v.view(x_mm=-3.0, y_mm=1.5), 1)
+    base = viewers["NumPy (former)"]
+    same = max(float(np.abs(v.view(x_mm=x, y_mm=y) - base.view(x_mm=x, y_mm=y)).max())
+               for v in list(viewers.values())[:2])
+    same_once = float(np.abs(first_call - viewers["compiled, 1 thread"].view(x_mm=x, y_mm=y)
+                             ).max())
+    t_base = float(np.median(again["NumPy (former)"]))
+    print(f"\n| one new view, 9×9 views of {lf.width}² (medians of {repeats}, in alternation) | "
+          "first view (s) | a new view after that (s) | vs NumPy | a view needing "
+          f"{len(viewers['compiled, 1 thread'].own_maps)} maps in all (s) |")
+    print("|---|---|---|---|---|")
+    for name in viewers:
+        t = float(np.median(again[name]))
+        print(f"| LumigraphViewer, {name} | {first[name]:.3f} | {t:.3f} | {t_base / t:.1f}× | "
+              f"{other[name]:.3f} |")
+    print(f"| lumigraph_view, one call (given depth; warps what it needs), twice | "
+          f"{t_once:.3f}, {t_once_again:.3f} | | | |")
+    print(f"\nA fresh process: `import vrr` and a first lumigraph view of 3×3 views of 8² (numba's "
+          f"cached loops loaded: `import numba` and the kernels) {t_load:.2f} s")
+    print(f"\ncompiled − NumPy: max |difference| {same:.1e}; LumigraphViewer − lumigraph_view: "
+          f"{same_once:.1e}")
+    print("\n| other new views | s |\n|---|---|")
+
+
 def speed_figures(quick):
     from functools import partial
 
@@ -304,36 +369,30 @@ def speed_figures(quick):
     depth = np.full((n, n), 2.5, np.float32)
     depth[:, : n // 2] = 1.2
     x, y = 2.5, -2.5
-    t_once = timed(lambda: lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth), 1)
-    viewer = LumigraphViewer(lf, depth_m=depth)
-    t0 = time.perf_counter()
-    viewer.view(x_mm=x, y_mm=y)
-    t_first = time.perf_counter() - t0
-    t_again = timed(lambda: viewer.view(x_mm=x, y_mm=y), 3)
-    t_other = timed(lambda: viewer.view(x_mm=-3.0, y_mm=1.5), 1)
-    same = np.abs(viewer.view(x_mm=x, y_mm=y)
-                  - lumigraph_view(lf, x_mm=x, y_mm=y, depth_m=depth)).max()
+    new_view_figures(lf, depth, x, y)
     t_levoy = timed(lambda: levoy_view(lf, x_mm=x, y_mm=y), 3)
     t_levoy_z = timed(lambda: levoy_view(lf, x_mm=x, y_mm=y, z_mm=300.0), 1)
     t_bilinear = timed(lambda: bilinear_view(lf, x_mm=x, y_mm=y), 3)
-    print("\n| one new view | s |\n|---|---|")
-    print(f"| lumigraph_view, one call (given depth; warps what it needs) | {t_once:.3f} |")
-    print(f"| LumigraphViewer, first view (per-view maps warped as needed) | {t_first:.3f} |")
-    print(f"| LumigraphViewer, a new view after that | {t_again:.3f} |")
-    print(f"| LumigraphViewer, a view needing {len(viewer.own_maps)} maps in all | "
-          f"{t_other:.3f} |")
     print(f"| Levoy–Hanrahan on the camera plane | {t_levoy:.3f} |")
     print(f"| Levoy–Hanrahan 300 mm off the plane (per-pixel (s, t), resampling) | "
           f"{t_levoy_z:.3f} |")
     print(f"| bilinear of 4 | {t_bilinear:.3f} |")
-    print(f"\nLumigraphViewer − lumigraph_view: max |difference| {same:.1e}")
     fourier_figures(n // 2)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller, fewer cases")
+    parser.add_argument("--new-views", action="store_true",
+                        help="only the new-view speed figures (9×9 views of 512²)")
     args = parser.parse_args()
+    if args.new_views:
+        n = 256 if args.quick else 512
+        views = np.random.default_rng(1).random((9, 9, n, n, 3), dtype=np.float32)
+        depth = np.full((n, n), 2.5, np.float32)
+        depth[:, : n // 2] = 1.2
+        new_view_figures(vrr.LightField(views, 5.0, 1.0 / (50 / 36 * n), 2.0), depth, 2.5, -2.5)
+        return
     print(f"# vrr light-field benchmark ({platform.machine()}, {os.cpu_count()} CPUs, "
           f"numpy {np.__version__})")
     h, w = (64, 88) if args.quick else (96, 128)
