@@ -292,3 +292,18 @@ def test_the_compiled_warped_views_equal_numpy_sampling():
                              (60.0, 0.0, 0.0, 0.0), (104.0, 110.0, 40.0, -3.7)]:
         want = _numpy_warped_view(field, disparity, x, y, dcol, drow)
         np.testing.assert_allclose(view_at(x, y, dcol, drow), want, atol=2e-6, rtol=0)
+
+
+def test_the_compiled_cubic_shift_equals_cubic_sampling():
+    """A view moved by a constant offset (the eye's shear and aberration of one ray), compiled,
+    is vrr.lightfield.resample.sample's cubic convolution at every pixel + the offset: to float32
+    rounding, fractional and whole offsets, one reaching past the frame (edge pixels)."""
+    from vrr.lightfield.warp import cubic_shift
+
+    img = texture("astronaut", shape=(21, 26))
+    cols, rows = np.meshgrid(np.arange(26, dtype=np.float32), np.arange(21, dtype=np.float32))
+    for dcol, drow in [(0.3, -0.45), (-2.0, 1.0), (7.6, -30.2), (0.0, 0.0)]:
+        want = sample(img, cols + np.float32(dcol), rows + np.float32(drow), cubic=True)
+        np.testing.assert_allclose(cubic_shift(img, dcol, drow), want, atol=2e-6, rtol=0)
+        np.testing.assert_allclose(cubic_shift(img[:, :, 1:2], dcol, drow), want[:, :, 1:2],
+                                   atol=2e-6, rtol=0)

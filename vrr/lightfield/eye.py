@@ -40,7 +40,6 @@ from vrr.checks import callables, count
 from vrr.checks import seed as check_seed
 from vrr.errors import VrrInputError
 from vrr.lightfield.field import LightField, check_depth_map
-from vrr.lightfield.resample import sample
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics, as_eye_optics
 from vrr.optics.pupil import Rays
@@ -117,7 +116,6 @@ def pupil_average(view_from: Callable | None, rays: Rays, *, shape, focal_px: fl
     if shift not in SHIFTS:
         raise VrrInputError(f"`shift` must be one of {', '.join(map(repr, SHIFTS))}; got "
                             f"{shift!r}")
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     k = 1e-3 * focal_px  # px per mrad
     f_d = 0.0 if math.isinf(focus_distance_m) else 1.0 / focus_distance_m
     acc = np.zeros((h, w, channels), np.float64)
@@ -141,8 +139,9 @@ def pupil_average(view_from: Callable | None, rays: Rays, *, shape, focal_px: fl
                 shifted = _read(view[:, :, chans], int(math.floor(o_r + 0.5)),
                                 int(math.floor(o_c + 0.5)))
             else:
-                shifted = sample(view[:, :, chans], cols + np.float32(o_c),
-                                 rows + np.float32(o_r), cubic=True)
+                from vrr.lightfield.warp import cubic_shift  # compiled loops (numba)
+
+                shifted = cubic_shift(view[:, :, chans], o_c, o_r)
             acc[:, :, chans] += shifted * rays.weight[s, chans]
         total += rays.weight[s]
         if progress is not None:

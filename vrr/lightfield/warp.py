@@ -1,5 +1,6 @@
-"""Compiled loops of the new views: the z-buffered forward warp of a disparity map, and the
-lumigraph's occlusion test, weights and colour taps fused into one pass per output pixel.
+"""Compiled loops of the new views: the z-buffered forward warp of a disparity map, the
+lumigraph's occlusion test, weights and colour taps fused into one pass per output pixel, and the
+eye's reads of views (a warped view read once; a view shifted by cubic convolution).
 
 Disparities are px per view step, coordinates px ((column, row), (0, 0) the centre of the top-left
 pixel), images float32, linear light. The definitions are those of
@@ -294,6 +295,39 @@ def _warped_rows(point, view_a, own_a, oxa, oya, view_b, own_b, oxb, oyb, two, d
                 out[i, j, ch] = acc
 
 
+@numba.njit(**_JIT)
+def _cubic_rows(image, dcol, drow, out):
+    h, w, channels = image.shape
+    wu = np.empty(4, np.float32)
+    wv = np.empty(4, np.float32)
+    cols = np.empty(4, np.int64)
+    for i in range(h):
+        r0, wv[0], wv[1], wv[2], wv[3] = _keys_taps(np.float32(i) + drow, h)
+        for j in range(w):
+            c0, wu[0], wu[1], wu[2], wu[3] = _keys_taps(np.float32(j) + dcol, w)
+            for a in range(4):
+                cols[a] = min(max(c0 + a, 0), w - 1)
+            for ch in range(channels):
+                acc = np.float32(0.0)
+                for b in range(4):
+                    r = min(max(r0 + b, 0), h - 1)
+                    line = np.float32(0.0)
+                    for a in range(4):
+                        line += wu[a] * image[r, cols[a], ch]
+                    acc += wv[b] * line
+                out[i, j, ch] = acc
+
+
+def cubic_shift(image, dcol: float, drow: float) -> np.ndarray:
+    """``image`` (H, W, C) read at every pixel + (dcol, drow) px by Keys's cubic convolution,
+    edge pixels replicated: vrr.lightfield.resample.sample(cubic=True) at a constant offset.
+    (H, W, C) float32."""
+    img = np.ascontiguousarray(image, dtype=np.float32)
+    out = np.empty(img.shape, np.float32)
+    _cubic_rows(img, np.float32(dcol), np.float32(drow), out)
+    return out
+
+
 def warped_read(point_px, dcol: float, drow: float, nearest, second=None, *,
                 tolerance_px: float) -> np.ndarray:
     """The loops of :func:`vrr.lightfield.eye.warped_view_at`: (H, W, C) float32.
@@ -323,4 +357,4 @@ def warped_read(point_px, dcol: float, drow: float, nearest, second=None, *,
     return out
 
 
-__all__ = ["forward_warp", "lumigraph_blend", "warped_read"]
+__all__ = ["forward_warp", "lumigraph_blend", "warped_read", "cubic_shift"]
