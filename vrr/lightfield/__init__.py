@@ -3,6 +3,8 @@
 - ``field``      ``LightField`` (views, baseline, pixel pitch, focus distance; view positions,
                  disparities)
 - ``resample``   bilinear sampling and sub-pixel translation of views
+- ``warp``       compiled loops (numba, loaded when used): the forward warp of disparity, the
+                 lumigraph's pass per pixel, the eye's reads of views
 - ``formats``    the HCI 4D benchmark's folders, ``.npy`` + JSON side-car, depth maps (EXR, PFM)
 - ``aperture``   aperture shapes on the camera plane (disc, square, Gaussian)
 - ``synthetic``  light fields of layered scenes, every view re-projected exactly; exact views

@@ -254,7 +254,7 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
     views : {'warped', 'lumigraph', 'levoy', 'nearest'}
         How the view from a pupil point is interpolated (:data:`VIEWS`). ``warped`` (default:
         the nearest view carried there by depth, read once) measured 0.3–1.5 dB above the
-        lumigraph and 2–5× faster (``benchmarks/lightfield_eye.py``).
+        lumigraph and 1.1–1.5× faster (``benchmarks/lightfield_eye.py``).
     shift : {'cubic', 'nearest'}
         How each ray's view is moved by its sub-pixel shear and aberration (:data:`SHIFTS`).
     seed : int
