@@ -188,7 +188,7 @@ def _blend_rows(target, views, own, view_at, own_at, ox, oy, dist, k, tolerance,
 
 
 def lumigraph_blend(target_px, views, own_px, order, *, neighbours: int, tolerance_px: float,
-                    threads: int = 1, strip_px: int = 32) -> np.ndarray:
+                    threads: int = 1, strip_px: int | None = None) -> np.ndarray:
     """The lumigraph's pass over every output pixel: (H, W, C) float32.
 
     Parameters
@@ -206,8 +206,10 @@ def lumigraph_blend(target_px, views, own_px, order, *, neighbours: int, toleran
         k: the k + 1-th visible view sets the weights' cut-off (Buehler et al. 2001).
     tolerance_px : float
         By how much a view's own disparity may exceed the point's and still see it.
-    threads, strip_px : int
-        Threads, and rows per task (the loops release the GIL).
+    threads : int
+        Threads (the loops release the GIL).
+    strip_px : int, optional
+        Rows per task; default eight tasks per thread.
     """
     target = np.ascontiguousarray(target_px, dtype=np.float32)
     h, w = target.shape
@@ -221,7 +223,8 @@ def lumigraph_blend(target_px, views, own_px, order, *, neighbours: int, toleran
     own = np.ascontiguousarray(own_px, dtype=np.float32).reshape(-1)
     args = (target, views, own, index * (h * w * channels), index * (h * w), ox, oy, dist,
             int(neighbours), np.float32(tolerance_px), np.float32(1e-3), out)
-    strips = [(a, min(a + strip_px, h)) for a in range(0, h, strip_px)]
+    step = strip_px or max(1, -(-h // (8 * threads)))
+    strips = [(a, min(a + step, h)) for a in range(0, h, step)]
     if threads <= 1 or len(strips) == 1:
         _blend_rows(*args, 0, h)
         return out
