@@ -40,7 +40,6 @@ from vrr.checks import callables, count
 from vrr.checks import seed as check_seed
 from vrr.errors import VrrInputError
 from vrr.lightfield.field import LightField, check_depth_map
-from vrr.lightfield.resample import sample
 from vrr.optics.eye import Eye
 from vrr.optics.eye_optics import EyeOptics, as_eye_optics
 from vrr.optics.pupil import Rays
@@ -117,7 +116,6 @@ def pupil_average(view_from: Callable | None, rays: Rays, *, shape, focal_px: fl
     if shift not in SHIFTS:
         raise VrrInputError(f"`shift` must be one of {', '.join(map(repr, SHIFTS))}; got "
                             f"{shift!r}")
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     k = 1e-3 * focal_px  # px per mrad
     f_d = 0.0 if math.isinf(focus_distance_m) else 1.0 / focus_distance_m
     acc = np.zeros((h, w, channels), np.float64)
@@ -141,8 +139,9 @@ def pupil_average(view_from: Callable | None, rays: Rays, *, shape, focal_px: fl
                 shifted = _read(view[:, :, chans], int(math.floor(o_r + 0.5)),
                                 int(math.floor(o_c + 0.5)))
             else:
-                shifted = sample(view[:, :, chans], cols + np.float32(o_c),
-                                 rows + np.float32(o_r), cubic=True)
+                from vrr.lightfield.warp import cubic_shift  # compiled loops (numba)
+
+                shifted = cubic_shift(view[:, :, chans], o_c, o_r)
             acc[:, :, chans] += shifted * rays.weight[s, chans]
         total += rays.weight[s]
         if progress is not None:
@@ -167,14 +166,13 @@ def warped_view_at(field: LightField, disparity_px) -> Callable:
     read there once by Keys's cubic convolution (no second resampling). Where view k's own
     surface there is nearer (by :data:`vrr.lightfield.views.OCCLUSION_TOLERANCE_PX`: it sees an
     occluder, not the point) the second-nearest view, on the point's side, is read instead
-    when it sees the point."""
+    when it sees the point. One compiled pass per call (:func:`vrr.lightfield.warp.
+    warped_read`)."""
     from vrr.lightfield.depth import forward_warp_disparity
     from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX
 
     r0, c0 = field.centre_index
     b = field.baseline_mm
-    h, w = field.height, field.width
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     disparity = np.asarray(disparity_px, np.float32)
     warps: dict = {}  # disparity seen from each data view (fixed) and from the last pupil point
 
@@ -198,28 +196,15 @@ def warped_view_at(field: LightField, disparity_px) -> Callable:
     last: list = []
 
     def view_at(x, y, dcol, drow):
+        from vrr.lightfield.warp import warped_read  # compiled loops (numba)
+
         sx, sy = x / b, y / b
         if last and last[0] != (sx, sy):  # forget the previous pupil point's warp
             warps.pop((float(last[0][0]), float(last[0][1])), None)
         last[:] = [(sx, sy)]
-        u, v = cols + np.float32(dcol), rows + np.float32(drow)
-        d = sample(warp(sx, sy)[..., None], u, v)[..., 0]
-        out = None
-        for kx, ky in grid(sx, sy):
-            ox, oy = np.float32(sx - kx), np.float32(sy - ky)
-            uk, vk = u + ox * d, v - oy * d
-            img = sample(field.views[r0 - ky, c0 + kx], uk, vk, cubic=True)
-            if out is None:
-                out = img
-                own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
-                hidden = own > d + OCCLUSION_TOLERANCE_PX
-                if not hidden.any():
-                    break
-                continue
-            own = sample(warp(kx, ky)[..., None], uk, vk)[..., 0]
-            sees = hidden & ~(own > d + OCCLUSION_TOLERANCE_PX)
-            out[sees] = img[sees]
-        return out
+        near = [(field.views[r0 - ky, c0 + kx], warp(kx, ky), sx - kx, sy - ky)
+                for kx, ky in grid(sx, sy)]
+        return warped_read(warp(sx, sy), dcol, drow, *near, tolerance_px=OCCLUSION_TOLERANCE_PX)
 
     return view_at
 
@@ -269,7 +254,7 @@ def see_through(field: LightField, eye: Eye | EyeOptics | None = None, *, depth_
     views : {'warped', 'lumigraph', 'levoy', 'nearest'}
         How the view from a pupil point is interpolated (:data:`VIEWS`). ``warped`` (default:
         the nearest view carried there by depth, read once) measured 0.3–1.5 dB above the
-        lumigraph and 2–5× faster (``benchmarks/lightfield_eye.py``).
+        lumigraph and 1.1–1.5× faster (``benchmarks/lightfield_eye.py``).
     shift : {'cubic', 'nearest'}
         How each ray's view is moved by its sub-pixel shear and aberration (:data:`SHIFTS`).
     seed : int
