@@ -440,3 +440,18 @@ def test_a_defocus_beyond_any_depth_is_refused(tmp_path, capsys):
     with pytest.raises(VrrInputError, match="coefficients_um"):
         psf_from_coefficients([0, 0, 0, 0, 1e308], pupil_mm=4.0, wavelength_nm=550.0,
                               pixel_arcmin=1.0, size=33)
+
+
+def test_a_writer_given_its_arguments_swapped_names_the_file_name(tmp_path):
+    """write_image(path, pixels) and write_npy_lightfield(path, lightfield) called the other way
+    round say which argument is the file name, instead of failing inside pathlib."""
+    import numpy as np
+
+    import vrr
+
+    with pytest.raises(VrrInputError, match="`path` must be a file name.*ndarray"):
+        vrr.write_image(np.zeros((2, 2, 3)), str(tmp_path / "x.png"))
+    field = vrr.LightField(np.zeros((1, 1, 2, 2, 3), np.float32), 1.0, 0.01, 2.0)
+    with pytest.raises(VrrInputError, match="`path` must be a file name.*LightField"):
+        vrr.write_npy_lightfield(field, str(tmp_path / "x.npy"))
+    assert not list(tmp_path.iterdir())

@@ -149,6 +149,18 @@ def callables(**fns) -> None:
             raise VrrInputError(f"`{name}` must be callable or None; got {fn!r}")
 
 
+def path(value, name: str = "path"):
+    """A file name: a str or path-like object, as a pathlib.Path (a swapped argument, such as an
+    image given where the file name goes, is named instead of failing inside pathlib)."""
+    import os
+    from pathlib import Path
+
+    if not isinstance(value, str | os.PathLike):
+        raise VrrInputError(f"`{name}` must be a file name (str or path); got "
+                            f"{type(value).__name__}")
+    return Path(value)
+
+
 def seed(value, name: str = "seed") -> int:
     """A random seed: a whole number ≥ 0."""
     ok = isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 0
@@ -159,4 +171,5 @@ def seed(value, name: str = "seed") -> int:
 
 __all__ = ["PUPIL_MM_RANGE", "MAX_ACCOMMODATION_D", "MIN_FIXATION_M", "MIN_DEPTH_M",
            "MAX_STEP_D", "MAX_COLOUR", "MAX_APERTURE_MM", "MAX_BLUR_FRAMES", "MIN_BLUR_LIMIT_PX",
-           "as_float", "number", "finite", "count", "fraction", "choice", "callables", "seed"]
+           "as_float", "number", "finite", "count", "fraction", "choice", "callables", "path",
+           "seed"]

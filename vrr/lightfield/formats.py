@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vrr import color
+from vrr.checks import path as check_path
 from vrr.errors import VrrInputError
 from vrr.lightfield.field import LightField, check_depth_map
 
@@ -121,7 +122,7 @@ def read_hci(folder, *, depth=None) -> LightField:
 def read_pfm(path) -> np.ndarray:
     """A one-channel PFM (``Pf``) as an H×W float32 array, top row first (PFM stores the bottom
     row first); a colour PFM (``PF``) gives its first channel."""
-    path = Path(path)
+    path = check_path(path)
     if not path.is_file():
         raise VrrInputError(f"{path}: no such file; check the path")
     data = path.read_bytes()
@@ -153,7 +154,7 @@ def read_depth_map(path, shape) -> np.ndarray:
 
     ``.pfm`` (the benchmark's depth), ``.npy`` (H×W), or an image OpenImageIO reads: one
     channel, or the ``Z`` channel of an EXR. Values are metres along the optical axis."""
-    path = Path(path)
+    path = check_path(path)
     suffix = path.suffix.lower()
     if suffix == ".pfm":
         depth = read_pfm(path)
@@ -195,7 +196,7 @@ def read_npy_lightfield(path, *, depth=None) -> LightField:
     Integer arrays are scaled by their type's maximum and decoded as sRGB unless ``encoding``
     says ``"linear"``. ``depth`` overrides ``depth_file``.
     """
-    path = Path(path)
+    path = check_path(path)
     if not path.is_file():
         raise VrrInputError(f"{path}: no such file; check the path")
     side = _sidecar_path(path)
@@ -274,7 +275,7 @@ def write_npy_lightfield(path, lightfield: LightField, *, force: bool = False, i
     reads it."""
     from vrr.files import atomic_write, check_output
 
-    path = Path(path)
+    path = check_path(path)
     if path.suffix.lower() != ".npy":
         raise VrrInputError(f"{path}: a light field is written as .npy; give a name ending "
                             "in .npy")

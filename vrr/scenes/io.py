@@ -36,6 +36,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from vrr import color
+from vrr.checks import path as check_path
 from vrr.errors import VrrInputError
 from vrr.files import atomic_write
 
@@ -160,7 +161,7 @@ def _open_input(path: Path):
 def image_shape(path) -> tuple[int, int, int]:
     """(height, width, channels) of an image file from its header, without reading its pixels
     (to weigh a scene against a memory budget before it is loaded)."""
-    path = Path(path)
+    path = check_path(path)
     if not path.is_file():
         raise VrrInputError(f"{path}: no such file; check the path")
     inp = _open_input(path)
@@ -201,7 +202,7 @@ def read_image(path, *, integer_counts: bool = False) -> tuple[np.ndarray, list[
     VrrInputError
         The file is missing, unreadable, deep, volumetric or empty.
     """
-    path = Path(path)
+    path = check_path(path)
     if not path.is_file():
         raise VrrInputError(f"{path}: no such file; check the path")
     inp = _open_input(path)
@@ -385,7 +386,7 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
     RuntimeError
         ``pixels`` holds NaN or inf.
     """
-    kind = _kind_of(path)
+    kind = _kind_of(check_path(path))
     if encoding not in WRITE_ENCODINGS:
         raise VrrInputError(f"`encoding` must be one of {', '.join(WRITE_ENCODINGS)}; "
                             f"got {encoding!r}")
