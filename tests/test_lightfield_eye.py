@@ -11,13 +11,13 @@ import math
 
 import numpy as np
 import pytest
+from reference_sampling import numpy_sample as sample
 from scipy import ndimage
 
 from vrr.errors import VrrInputError
 from vrr.lightfield.depth import forward_warp_disparity
 from vrr.lightfield.eye import diffraction_note, pupil_average, see_through, warped_view_at
 from vrr.lightfield.field import LightField
-from vrr.lightfield.resample import sample
 from vrr.lightfield.synthetic import layered_view, lightfield_from_layers
 from vrr.methods.reference import render_reference
 from vrr.optics.camera import disc_kernel

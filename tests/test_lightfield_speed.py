@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from reference_sampling import numpy_sample as sample
 
 import vrr
 from vrr.lightfield.depth import forward_warp_disparity
 from vrr.lightfield.refocus import Refocuser, shift_and_add
-from vrr.lightfield.resample import sample
 from vrr.lightfield.views import OCCLUSION_TOLERANCE_PX, LumigraphViewer, levoy_view, lumigraph_view
 from vrr.scenes.layers import bar, layered_scene, plane, texture
 
@@ -160,3 +160,27 @@ def test_levoy_on_the_camera_plane_is_the_weighted_sum_of_its_views():
             + 0.65 * 0.15 * lf.views[3, 2] + 0.35 * 0.15 * lf.views[3, 3])
     np.testing.assert_allclose(levoy_view(lf, x_mm=x, y_mm=y, prefilter=False), want,
                                atol=1e-6)
+
+
+@pytest.mark.parametrize("cubic", [False, True])
+def test_compiled_sampling_equals_numpy_sampling(cubic):
+    """vrr.lightfield.resample.sample (compiled) against its NumPy original, at random points
+    inside and well outside the frame, on whole-pixel points, on a one-pixel-wide image, on a
+    one-channel (H, W) image, with coordinates that broadcast; and a NaN coordinate reads the
+    frame's first pixel instead of an arbitrary address."""
+    from vrr.lightfield.resample import sample as compiled
+
+    rng = np.random.default_rng(4)
+    img = rng.random((17, 23, 3), dtype=np.float32)
+    u = rng.uniform(-4, 27, size=(40, 9)).astype(np.float32)
+    v = rng.uniform(-4, 21, size=(40, 9)).astype(np.float32)
+    u[0], v[0] = np.arange(9), np.arange(9)  # whole pixels
+    for image, uu, vv in [(img, u, v), (img[:, :1], u, v), (img, u[:, :1], v[:1, :])]:
+        np.testing.assert_allclose(compiled(image, uu, vv, cubic=cubic),
+                                   sample(image, *np.broadcast_arrays(uu, vv), cubic=cubic),
+                                   atol=2e-6, rtol=0)
+    np.testing.assert_allclose(compiled(img[..., 0], u, v, cubic=cubic),
+                               sample(img[..., :1], u, v, cubic=cubic)[..., 0], atol=2e-6, rtol=0)
+    nan = compiled(img, np.array([np.nan], np.float32), np.array([np.nan], np.float32),
+                   cubic=cubic)
+    assert np.isfinite(nan).all()

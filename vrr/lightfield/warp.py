@@ -17,6 +17,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numba
 import numpy as np
 
+from vrr.lightfield.gather import bilinear_taps, keys_taps
+
 _JIT = dict(cache=True, nogil=True, fastmath=True, boundscheck=False)
 
 
@@ -234,30 +236,11 @@ def lumigraph_blend(target_px, views, own_px, order, *, neighbours: int, toleran
 
 
 @numba.njit(**_JIT)
-def _keys_taps(x, n):
-    """Keys's cubic convolution (a = −1/2) at ``x`` px along an axis of ``n`` pixels, edge
-    pixels replicated: the first tap's index (of four, clamped by the caller) and the weights,
-    as vrr.lightfield.resample.sample(cubic=True) takes them."""
-    x = min(max(x, np.float32(-1.0)), np.float32(n))
-    x0 = math.floor(x)
-    t = x - np.float32(x0)
-    t2 = t * t
-    t3 = t2 * t
-    half = np.float32(0.5)
-    return (int(x0) - 1, -half * t3 + t2 - half * t, np.float32(1.5) * t3 - np.float32(2.5) * t2
-            + np.float32(1.0), np.float32(-1.5) * t3 + np.float32(2.0) * t2 + half * t,
-            half * t3 - half * t2)
-
-
-@numba.njit(**_JIT)
 def _bilinear_at(image, u, v):
     """``image`` (H, W) at (u, v) px, edge pixels replicated (resample.sample's bilinear)."""
     h, w = image.shape
-    u = min(max(u, np.float32(0.0)), np.float32(w - 1))
-    v = min(max(v, np.float32(0.0)), np.float32(h - 1))
-    j0, i0 = min(int(u), max(w - 2, 0)), min(int(v), max(h - 2, 0))
-    j1, i1 = min(j0 + 1, w - 1), min(i0 + 1, h - 1)
-    fu, fv = u - np.float32(j0), v - np.float32(i0)
+    j0, j1, fu = bilinear_taps(u, w)
+    i0, i1, fv = bilinear_taps(v, h)
     one = np.float32(1.0)
     top = image[i0, j0] * (one - fu) + image[i0, j1] * fu
     bottom = image[i1, j0] * (one - fu) + image[i1, j1] * fu
@@ -283,8 +266,8 @@ def _warped_rows(point, view_a, own_a, oxa, oya, view_b, own_b, oxb, oyb, two, d
                 ub, vb = u + oxb * d, v - oyb * d
                 if not _bilinear_at(own_b, ub, vb) > d + tolerance:
                     view, uk, vk = view_b, ub, vb
-            c0, wu[0], wu[1], wu[2], wu[3] = _keys_taps(uk, w)
-            r0, wv[0], wv[1], wv[2], wv[3] = _keys_taps(vk, h)
+            c0, wu[0], wu[1], wu[2], wu[3] = keys_taps(uk, w)
+            r0, wv[0], wv[1], wv[2], wv[3] = keys_taps(vk, h)
             for a in range(4):
                 cols[a] = min(max(c0 + a, 0), w - 1)
             for ch in range(channels):
@@ -305,9 +288,9 @@ def _cubic_rows(image, dcol, drow, out):
     wv = np.empty(4, np.float32)
     cols = np.empty(4, np.int64)
     for i in range(h):
-        r0, wv[0], wv[1], wv[2], wv[3] = _keys_taps(np.float32(i) + drow, h)
+        r0, wv[0], wv[1], wv[2], wv[3] = keys_taps(np.float32(i) + drow, h)
         for j in range(w):
-            c0, wu[0], wu[1], wu[2], wu[3] = _keys_taps(np.float32(j) + dcol, w)
+            c0, wu[0], wu[1], wu[2], wu[3] = keys_taps(np.float32(j) + dcol, w)
             for a in range(4):
                 cols[a] = min(max(c0 + a, 0), w - 1)
             for ch in range(channels):
