@@ -81,6 +81,22 @@ def test_depth_writes_metres_in_a_z_channel(capsys, light_field, tmp_path):
     assert np.median(z[inner]) == pytest.approx(1.0, rel=0.05)
 
 
+
+def test_depth_at_infinity_is_written_as_inf(capsys, tmp_path):
+    """A wall at infinity (disparity −1 px per view step against F = 2 m): the sweep's estimates
+    scatter about it, and those beyond it (1/z ≤ 0) are infinitely far. The EXR holds +inf
+    there (as a scene's depth does), is read back as such, and the command does not fail."""
+    wall = plane(texture("brick", shape=(H, W)), depth_m=float("inf"))
+    lf = vrr.lightfield_from_layers(layered_scene([wall], pixel_pitch_rad=0.01), views=3,
+                                    baseline_mm=20.0, focus_distance_m=2.0)
+    path = vrr.write_npy_lightfield(tmp_path / "wall.npy", lf)
+    out = tmp_path / "d.exr"
+    code, _, err = run(capsys, "lightfield", "depth", path, "--out", out)
+    assert code == 0, err
+    z, names, _ = read_image(out)
+    assert names == ["Z"] and not np.isnan(z).any() and (z > 0).all()
+    assert np.isinf(z).any() and np.median(1.0 / z) < 0.05  # far beyond 20 m for most pixels
+
 @pytest.mark.parametrize("argv, message", [
     (["refocus", "{lf}", "--focus-m", "1", "--aperture-mm", "0", "--out", "{tmp}/a.png"],
      "--aperture-mm: must be > 0"),

@@ -168,10 +168,9 @@ def _cmd_depth(args):
         atomic_write(out, lambda tmp: np.save(tmp, depth), force=args.force,
                      inputs=_inputs(args))
     else:
-        from vrr.scenes.io import write_image
+        from vrr.scenes.io import write_depth
 
-        write_image(out, depth[..., None], channel_names=["Z"], force=args.force,
-                    inputs=_inputs(args))
+        write_depth(out, depth, force=args.force, inputs=_inputs(args))
     if explain:
         explain(f"wrote {out}")
     return 0

@@ -431,6 +431,30 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
     return atomic_write(path, write, force=force, inputs=inputs)
 
 
+
+def write_depth(path, depth_m, *, force: bool = False, inputs=()) -> Path:
+    """Write a depth map as an EXR with one ``Z`` channel, metres along the optical axis, as
+    :func:`write_exr_rgbz` writes a scene's depth: > 0, ``+inf`` (infinitely far) allowed, NaN
+    refused (a bug upstream: ``RuntimeError``). Atomic; ``force`` and ``inputs`` as for
+    :func:`write_image`."""
+    if _kind_of(check_path(path)) != "exr":
+        raise VrrInputError(f"{path}: a depth map is written as EXR; name it .exr")
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if depth.ndim == 3 and depth.shape[2] == 1:
+        depth = depth[..., 0]
+    if depth.ndim != 2 or depth.size == 0:
+        raise ValueError(f"{path}: `depth_m` must be a non-empty H×W array; got {depth.shape}")
+    if np.any(np.isnan(depth)) or np.any(depth <= 0):
+        raise RuntimeError(f"{path}: refusing to write depth that is NaN or ≤ 0 "
+                           f"({int(np.count_nonzero(~(depth > 0)))} values; a bug upstream)")
+    stored = np.ascontiguousarray(depth[..., None])
+    attrs = {"compression": "zip", "oiio:ColorSpace": _COLORSPACE_TAG["linear"]}
+
+    def write(tmp: Path) -> None:
+        _write_oiio(tmp, stored, ("Z",), [oiio.TypeFloat], attrs)
+
+    return atomic_write(path, write, force=force, inputs=inputs)
+
 def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = None,
                    half: bool = False, force: bool = False, inputs=()) -> Path:
     """Write a scene as one EXR: linear colour (R, G, B or Y), optional A, and depth Z in metres.
@@ -504,4 +528,5 @@ def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = No
     return atomic_write(path, write, force=force, inputs=inputs)
 
 
-__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_exr_rgbz", "image_shape"]
+__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_depth", "write_exr_rgbz",
+           "image_shape"]
