@@ -62,12 +62,9 @@ def box_blur(image, width_px: float, axis: int) -> np.ndarray:
     edge = half - (reach - 0.5)  # the outermost taps' share of a pixel, in (0, 1]
     taps[0] = taps[-1] = edge
     taps /= taps.sum()
-    n = img.shape[axis]
-    out = np.zeros_like(img)
-    for k, t in zip(range(-reach, reach + 1), taps, strict=True):
-        idx = np.clip(np.arange(n) + k, 0, n - 1)
-        out += t * np.take(img, idx, axis=axis)
-    return out
+    from scipy.ndimage import correlate1d  # one pass in C (a take per tap was 10x slower)
+
+    return correlate1d(img, taps, axis=axis, mode="nearest", output=np.float32)
 
 
 __all__ = ["sample", "translate", "box_blur"]
