@@ -188,7 +188,7 @@ def test_compiled_sampling_equals_numpy_sampling(cubic):
 
 def test_a_fractional_box_weights_its_ends_by_their_part():
     """A box 1.5 px wide over an impulse: the centre pixel whole and a quarter pixel on each
-    side, normalised (1, 4, 1)/6... i.e. (0.25, 1, 0.25)/1.5; along the other axis untouched; a
+    side, normalised: (0.25, 1, 0.25)/1.5; along the other axis untouched; a
     uniform image stays uniform up to the frame's edge (edges replicated); 1 px is a copy."""
     from vrr.lightfield.resample import box_blur
 
@@ -196,6 +196,6 @@ def test_a_fractional_box_weights_its_ends_by_their_part():
     img[2, 3] = 1.0
     out = box_blur(img, 1.5, 1)
     np.testing.assert_allclose(out[2, 2:5, 0], np.array([0.25, 1.0, 0.25]) / 1.5, atol=1e-7)
-    assert out[2].sum() == pytest.approx(1.0) and not out[[0, 1, 3, 4]].any()
+    assert out[2, :, 0].sum() == pytest.approx(1.0) and not out[[0, 1, 3, 4]].any()
     np.testing.assert_allclose(box_blur(np.ones((4, 6, 3)), 3.7, 0), 1.0, atol=1e-6)
     np.testing.assert_array_equal(box_blur(img, 1.0, 0), img)
