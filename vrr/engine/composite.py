@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
-from scipy.ndimage import distance_transform_edt
 
 from vrr.checks import callables, choice, fraction, number
 from vrr.engine import blur
@@ -602,10 +601,11 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     if any_hidden:  # hidden pixels take the premultiplied colour and weight of their nearest
         found = _nearest_sources(far_e < hide_below, search, layer.work, layer.margin)
         if found is not None:
-            target, rows, cols = found
-            w = weight_e[rows - search[0], cols - search[2]]
-            planes[channels][target] = w
-            planes[:channels][(slice(None),) + target] = image[rows, cols].T * w
+            from vrr.engine.fill import gather_premultiplied
+
+            inner, wanted, rows, cols, (a0, b0) = found
+            gather_premultiplied(planes[(slice(None),) + inner], wanted, rows, cols, image,
+                                 (a0, b0), weight_e, (a0 - search[0], b0 - search[2]))
     if layer.occludes:
         occluding = planes[channels + 1]  # ω, then the excess ω − α
         np.copyto(occluding, planes[channels])
@@ -616,8 +616,11 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
             if found is None:
                 occluding[within] = 0.0  # nothing at this depth or farther to continue from
             else:
-                target, rows, cols = found
-                occluding[target] = weight_e[rows - search[0], cols - search[2]] > 0
+                from vrr.engine.fill import gather_held
+
+                inner, wanted, rows, cols, (a0, b0) = found
+                gather_held(occluding[inner], wanted, rows, cols, weight_e,
+                            (a0 - search[0], b0 - search[2]))
         np.subtract(occluding, planes[channels], out=occluding)
         np.maximum(occluding, 0.0, out=occluding)  # ω ≥ α: a guard against round-off only
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
@@ -635,16 +638,21 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
 
     ``hidden_e`` is the hidden mask over the search box ``search`` (frame coordinates, containing
     ``work``); with ``where`` (a mask over ``work``, within the hidden pixels) only those pixels
-    are wanted. The nearest pixels are found by a Euclidean distance transform over the hidden
-    pixels wanted, grown by ``margin`` within the search box: what lies farther than the margin
-    inside an occluder is never seen (the occluder's blurred coverage is 1 there, for this slice
-    and all behind it), so the transform need not reach further, and over a small occluder in a
-    large layer it costs a small part of the box.
+    are wanted. The nearest pixels are found by an exact Euclidean feature transform
+    (:func:`vrr.engine.fill.feature_transform`) over the hidden pixels wanted, grown by
+    ``margin`` within the search box: what lies farther than the margin inside an occluder is
+    never seen (the occluder's blurred coverage is 1 there, for this slice and all behind it),
+    so the transform need not reach further, and over a small occluder in a large layer it
+    costs a small part of the box.
 
-    Returns ``(target, rows, cols)``: the wanted pixels as an index into the working box, and
-    their nearest pixels' frame rows and columns; or None when none is wanted or none can be
-    taken from (every pixel in reach is hidden).
+    Returns ``(inner, wanted, rows, cols, region)``: ``inner``, the slices of the working box
+    that hold every wanted pixel; ``wanted``, their mask there; ``rows``, ``cols``, their
+    nearest pixels (−1: none) relative to ``region``, the (row, column) where the transform's
+    box starts in the frame; or None when none is wanted or none can be taken from (every
+    pixel in reach is hidden).
     """
+    from vrr.engine.fill import feature_transform  # numba: loaded only by renders that fill
+
     r0, r1, c0, c1 = work
     s0, _, t0, _ = search
     hidden_w = hidden_e[r0 - s0:r1 - s0, c0 - t0:c1 - t0] if where is None else where
@@ -660,15 +668,16 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
     hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
     if hidden.all():
         return None
-    ir, ic = distance_transform_edt(hidden, return_distances=False, return_indices=True)
-    # The wanted pixels inside the working box.
-    g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
+    ir, ic = feature_transform(hidden)
+    # The wanted pixels' box inside the working box.
+    g0, g1 = r0 + int(rows[0]), r0 + int(rows[-1]) + 1
+    h0, h1 = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
     inner = (slice(g0 - a0, g1 - a0), slice(h0 - b0, h1 - b0))
     mask = hidden[inner]
     if where is not None:
         mask = mask & where[g0 - r0:g1 - r0, h0 - c0:h1 - c0]
-    ti, tj = np.nonzero(mask)
-    return ((ti + (g0 - r0), tj + (h0 - c0)), ir[inner][ti, tj] + a0, ic[inner][ti, tj] + b0)
+    return ((slice(g0 - r0, g1 - r0), slice(h0 - c0, h1 - c0)), mask, ir[inner], ic[inner],
+            (a0, b0))
 
 
 def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,
