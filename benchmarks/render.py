@@ -21,7 +21,7 @@ Scenes (the kernels are made once, before any timing: only the render is timed):
   others (the hidden-part fill is everywhere); the Indiana eye (indiana_60_OD_r00), 5 mm, A
   = 1 D, 31 wavelengths per channel;
 - ``tiles9-16mp`` — the same at 4000 × 4000 (squares of 160 px);
-- ``objects`` (``--whole-process`` only) — benchmarks/simulate.py's 1 MP objects scene (floor,
+- ``objects`` — benchmarks/simulate.py's 1 MP objects scene (floor,
   wall, three boxes; 0.4–4 m, 19 slices), the Indiana eye, 5 mm, A = 1 D.
 
 Methods, each timed in alternation round after round (medians):
@@ -31,6 +31,8 @@ Methods, each timed in alternation round after round (medians):
   to its nearest slice, per slice its masked colour planes and its mask blurred full-frame by
   FFT (scipy.fft, float32, fast lengths, all cores), composited back to front with the blurred
   mask as alpha;
+- ``transforms``: vrr's strip transforms alone (its plan's grids and counts: C + 2 forward and
+  3·C inverse per strip), shared out over the cores: the most the render could gain;
 - ``previous``: ``render_slices`` of the git revision ``--previous`` (default ``main``),
   extracted with ``git archive`` and run in its own process, alternating with this tree's
   process (both report their ``vrr`` and ``straightforward`` medians).
@@ -82,8 +84,14 @@ def setup(name):
         optics = EyeOptics(Eye.from_file(str(ROOT / "wavefronts/case_myope_-3D.csv")),
                            pupil_mm=4.0, focus_m=3.0, workers=-1)
     else:
-        n = {"tiles9": 1000, "tiles9-16mp": 4000}[name]
-        rgb, depth = tiles_scene(n)
+        n = {"tiles9": 1000, "tiles9-16mp": 4000, "objects": 1000}[name]
+        if name == "objects":
+            sys.path.insert(0, str(ROOT / "benchmarks"))
+            from simulate import make_scene
+
+            rgb, depth = make_scene(n)
+        else:
+            rgb, depth = tiles_scene(n)
         pitch = 2 * math.tan(math.radians(20)) / n
         optics = EyeOptics(Eye.from_file(str(ROOT / "wavefronts/indiana_60_OD_r00.csv")),
                            pupil_mm=5.0, accommodation_d=1.0, workers=-1)
@@ -129,6 +137,32 @@ def straightforward(rgb, dmap, kernel_for, shared, step_d=0.125):
     return out
 
 
+def transforms_alone(rgb, dmap, kernel_for, shared):
+    """Seconds for vrr's strip transforms alone (its plan's grids and counts, nothing else),
+    run as its render runs them: strips shared out over the cores, one scipy.fft thread each."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from vrr.engine.composite import transform_plan
+    from vrr.engine.strips import thread_count
+
+    jobs = []
+    for layer in transform_plan(rgb, dmap, kernel_for, step_d=0.125, shared_kernel=shared):
+        jobs += [(layer.fft_shape, layer.forward, layer.inverse)] * layer.strips
+
+    def one(job):
+        shape, forward, inverse = job
+        plane = np.zeros(shape, np.float32)
+        for _ in range(forward):
+            spec = sfft.rfft2(plane, workers=1)
+        for _ in range(inverse):
+            sfft.irfft2(spec, shape, workers=1)
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(thread_count(-1, len(jobs))) as pool:
+        list(pool.map(one, jobs))
+    return time.perf_counter() - t0
+
+
 def measure(name, rounds, methods):
     """Medians (s) of each method's render, timed in alternation; JSON on stdout."""
     from vrr.engine.composite import render_slices
@@ -138,6 +172,7 @@ def measure(name, rounds, methods):
         "vrr": lambda: render_slices(rgb, dmap, kernel_for, step_d=0.125, shared_kernel=shared,
                                      workers=-1),
         "straightforward": lambda: straightforward(rgb, dmap, kernel_for, shared),
+        "transforms": lambda: transforms_alone(rgb, dmap, kernel_for, shared),
     }
     times = {m: [] for m in methods}
     for m in methods:
@@ -184,7 +219,7 @@ def whole_process(args, trees):
                     sys.path.insert(0, str(ROOT / "benchmarks"))
                     from simulate import make_scene
 
-                    rgb, depth = make_scene(1000)
+                    rgb, depth = make_scene(1000)  # as setup() makes it
                 else:
                     rgb, depth = tiles_scene({"tiles9": 1000, "tiles9-16mp": 4000}[name])
                 write_image(work / f"{name}.png", rgb)
@@ -233,7 +268,8 @@ def main(argv=None):
                    help="whole `vrr simulate` processes of this tree and --previous")
     p.add_argument("--sort", default="tottime", help="--profile: pstats sort key")
     p.add_argument("--measure", metavar="SCENE", help=argparse.SUPPRESS)  # the child process
-    p.add_argument("--methods", default="vrr,straightforward", help=argparse.SUPPRESS)
+    p.add_argument("--methods", default="vrr,straightforward,transforms",
+                   help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.profile:
         return profile(args.profile, args.sort)
@@ -252,7 +288,7 @@ def main(argv=None):
         if args.whole_process:
             return whole_process(args, trees)
         for name in args.scenes.split(","):
-            results = {t: {"vrr": [], "straightforward": []} for t in trees}
+            results = {t: {"vrr": [], "straightforward": [], "transforms": []} for t in trees}
             for _ in range(args.rounds):  # one render of each method per process and round
                 for tree, path in trees.items():
                     env = dict(os.environ, PYTHONPATH=f"{path}{os.pathsep}{ROOT}")
@@ -265,12 +301,13 @@ def main(argv=None):
             med = {t: {m: statistics.median(v) for m, v in r.items()} for t, r in results.items()}
             print(f"\n{name} (load average now {os.getloadavg()[0]:.2f})")
             print("| engine | vrr render, median s (runs) | straightforward, same process | "
-                  "straightforward / vrr |")
-            print("|---|---|---|---|")
+                  "straightforward / vrr | vrr's transforms alone (straightforward / them) |")
+            print("|---|---|---|---|---|")
             for tree, m in med.items():
                 runs = ", ".join(f"{t:.2f}" for t in results[tree]["vrr"])
                 print(f"| {tree} | {m['vrr']:.3f} ({runs}) | {m['straightforward']:.3f} | "
-                      f"{m['straightforward'] / m['vrr']:.2f}× |")
+                      f"{m['straightforward'] / m['vrr']:.2f}× | {m['transforms']:.3f} "
+                      f"({m['straightforward'] / m['transforms']:.2f}×) |")
             if len(med) > 1:
                 (_, new), (_, old) = list(med.items())[:2]
                 print(f"previous / this tree: {old['vrr'] / new['vrr']:.2f}×")

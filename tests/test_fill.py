@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import distance_transform_edt
 
-from vrr.engine.fill import feature_transform, gather_held, gather_premultiplied
+from vrr.engine.fill import feature_transform, gather_excess, gather_premultiplied
 
 
 def _masks():
@@ -58,11 +58,12 @@ def test_gathers_match_fancy_indexing():
     gather_premultiplied(planes, wanted, rows, cols, image, image_at, weight, weight_at)
     np.testing.assert_array_equal(planes, expect)
 
-    held = np.full((20, 25), 0.25, np.float32)
-    expect = held.copy()
-    expect[ti, tj] = w > 0
-    gather_held(held, wanted, rows, cols, weight, weight_at)
-    np.testing.assert_array_equal(held, expect)
+    excess = np.full((20, 25), 0.25, np.float32)
+    own = rng.random((20, 25)).astype(np.float32)
+    expect = excess.copy()
+    expect[ti, tj] = np.maximum((w > 0).astype(np.float32) - own[ti, tj], 0)
+    gather_excess(excess, wanted, rows, cols, weight, weight_at, own)
+    np.testing.assert_array_equal(excess, expect)
 
 
 def test_a_pixel_without_a_source_is_left_or_cleared():
@@ -72,6 +73,7 @@ def test_a_pixel_without_a_source_is_left_or_cleared():
     gather_premultiplied(planes, blocked, rows, cols, np.ones((4, 5, 1), np.float32), (0, 0),
                          np.ones((4, 5), np.float32), (0, 0))
     assert (planes == 0.5).all()
-    held = np.full((4, 5), 0.5, np.float32)
-    gather_held(held, blocked, rows, cols, np.ones((4, 5), np.float32), (0, 0))
-    assert (held == 0).all()
+    excess = np.full((4, 5), 0.5, np.float32)
+    gather_excess(excess, blocked, rows, cols, np.ones((4, 5), np.float32), (0, 0),
+                  np.full((4, 5), 0.25, np.float32))
+    assert (excess == 0).all()

@@ -587,19 +587,26 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     far_w = farthest[r0:r1, c0:c1]
     hidden = far_w < hide_below
     any_hidden = bool(hidden.any())
-    within = (far_w < here) & ~hidden if layer.occludes else None
+    # Pixels in front within the gap: nearer than this slice (a superset of the hidden ones).
+    near = far_w < here if layer.occludes else None
+    within = near != hidden if layer.occludes else None
     any_within = layer.occludes and bool(within.any())
-    if any_hidden or any_within:
-        # The search box, and the working box's place in it.
-        search = _grow(layer.work, layer.margin, (height, width))
+    weight = planes[channels]
+    # The search box, and the working box's place in it (the same box for a frame-filling slice:
+    # then the masks and weights over the working box serve).
+    search = _grow(layer.work, layer.margin, (height, width))
+    if (any_hidden or any_within) and search != layer.work:
         far_e = farthest[search[0]:search[1], search[2]:search[3]]
         weight_e = layer.slice.weight_map(search)
-        planes[channels] = weight_e[r0 - search[0]:r1 - search[0], c0 - search[2]:c1 - search[2]]
-    else:
-        planes[channels] = layer.slice.weight_map(layer.work)
-    np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels], out=planes[:channels])
+        weight[...] = weight_e[r0 - search[0]:r1 - search[0], c0 - search[2]:c1 - search[2]]
+        hidden_e = far_e < hide_below if any_hidden else None
+        near_e = far_e < here if any_within else None
+    else:  # the fills read source weights, which they never write: the weight plane serves
+        weight_e = layer.slice.weight_map(layer.work, out=weight)
+        hidden_e, near_e = hidden, near
+    np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), weight, out=planes[:channels])
     if any_hidden:  # hidden pixels take the premultiplied colour and weight of their nearest
-        found = _nearest_sources(far_e < hide_below, search, layer.work, layer.margin)
+        found = _nearest_sources(hidden_e, search, layer.work, layer.margin)
         if found is not None:
             from vrr.engine.fill import gather_premultiplied
 
@@ -607,22 +614,22 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
             gather_premultiplied(planes[(slice(None),) + inner], wanted, rows, cols, image,
                                  (a0, b0), weight_e, (a0 - search[0], b0 - search[2]))
     if layer.occludes:
-        occluding = planes[channels + 1]  # ω, then the excess ω − α
-        np.copyto(occluding, planes[channels])
-        # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
-        np.copyto(occluding, 1.0, where=planes[channels] >= 0.5)
-        if any_within:  # continued: 1 where the nearest pixel at this depth or farther holds it
-            found = _nearest_sources(far_e < here, search, layer.work, layer.margin, where=within)
+        # The occluding excess ω − α. The slice nearest a pixel's defocus claims all of it
+        # (ω = 1 where α ≥ 0.5: nothing shows through the pixel); elsewhere ω = α.
+        excess = planes[channels + 1]
+        np.subtract(1.0, weight, out=excess)
+        np.copyto(excess, 0.0, where=weight < 0.5)
+        if any_within:  # continued: ω = 1 where the nearest pixel at this depth or farther
+            # holds it, else 0
+            found = _nearest_sources(near_e, search, layer.work, layer.margin, where=within)
             if found is None:
-                occluding[within] = 0.0  # nothing at this depth or farther to continue from
+                excess[within] = 0.0  # nothing at this depth or farther to continue from
             else:
-                from vrr.engine.fill import gather_held
+                from vrr.engine.fill import gather_excess
 
                 inner, wanted, rows, cols, (a0, b0) = found
-                gather_held(occluding[inner], wanted, rows, cols, weight_e,
-                            (a0 - search[0], b0 - search[2]))
-        np.subtract(occluding, planes[channels], out=occluding)
-        np.maximum(occluding, 0.0, out=occluding)  # ω ≥ α: a guard against round-off only
+                gather_excess(excess[inner], wanted, rows, cols, weight_e,
+                              (a0 - search[0], b0 - search[2]), weight[inner])
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
         rows = padded.shape[1]
         padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]

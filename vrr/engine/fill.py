@@ -137,9 +137,10 @@ def gather_premultiplied(planes, wanted, rows, cols, image, image_at, weight, we
 
 
 @numba.njit(**_JIT)
-def gather_held(plane, wanted, rows, cols, weight, weight_at):
-    """``plane[t] = 1.0 if weight[source of t] > 0 else 0.0`` for the wanted pixels t (sources
-    as for :func:`gather_premultiplied`); 0 where a pixel has no source."""
+def gather_excess(plane, wanted, rows, cols, weight, weight_at, own):
+    """The occluding excess ω − α of the wanted pixels t, in place: ``plane[t] = max(ω − own[t],
+    0)`` with ω = 1 where ``weight`` at t's source (as for :func:`gather_premultiplied`) is
+    positive, 0 where it is not or t has no source; ``own``: the pixels' own weights α."""
     h, w = wanted.shape
     u0, v0 = weight_at
     for i in range(h):
@@ -147,11 +148,13 @@ def gather_held(plane, wanted, rows, cols, weight, weight_at):
         src_r = rows[i]
         src_c = cols[i]
         out = plane[i]
+        alpha = own[i]
         for j in range(w):
             if not want[j]:
                 continue
             a = src_r[j]
-            out[j] = 1.0 if a >= 0 and weight[a + u0, src_c[j] + v0] > 0 else 0.0
+            held = 1.0 if a >= 0 and weight[a + u0, src_c[j] + v0] > 0 else 0.0
+            out[j] = max(held - alpha[j], 0.0)
 
 
-__all__ = ["feature_transform", "gather_premultiplied", "gather_held"]
+__all__ = ["feature_transform", "gather_premultiplied", "gather_excess"]

@@ -75,17 +75,25 @@ class Slice:
         r0, r1, c0, c1 = self.box
         return r1 - r0, c1 - c0
 
-    def weight_map(self, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    def weight_map(self, box: tuple[int, int, int, int] | None = None, *,
+                   out: np.ndarray | None = None) -> np.ndarray:
         """Dense float32 weights over ``box`` (frame coordinates, half-open; default: own box).
 
         Pixels of the slice outside ``box`` are left out; pixels of ``box`` outside the slice
-        (or the frame) are 0.
+        (or the frame) are 0. ``out``: a float32 array of the box's shape to write them into
+        (its values are replaced), instead of a new one.
         """
         r0, r1, c0, c1 = self.box if box is None else (int(v) for v in box)
         if r1 < r0 or c1 < c0:
             raise VrrInputError(f"`box` must be (row0, row1, col0, col1) with row0 ≤ row1 and "
                                 f"col0 ≤ col1; got {box}")
-        out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+        if out is None:
+            out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+        else:
+            if out.shape != (r1 - r0, c1 - c0) or out.dtype != np.float32:
+                raise VrrInputError(f"`out` must be float32 of shape {(r1 - r0, c1 - c0)}; got "
+                                    f"{out.dtype} {out.shape}")
+            out[...] = 0.0
         height, width = self.grid.below.shape
         g0, g1, h0, h1 = max(r0, 0), min(r1, height), max(c0, 0), min(c1, width)
         if g1 > g0 and h1 > h0:
