@@ -325,12 +325,12 @@ def transform_plan(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.12
 COVERAGE_STEPS = 65535
 
 
-def _coverage(values: np.ndarray) -> np.ndarray:
-    """Coverages in [0, 1] (clipped: FFT round-off) as uint16 steps of 1/COVERAGE_STEPS."""
-    np.clip(values, 0.0, 1.0, out=values)
-    values *= COVERAGE_STEPS
-    values += 0.5
-    return values.astype(np.uint16)  # rounds to the nearest step
+def _coverage(out: np.ndarray, values: np.ndarray) -> None:
+    """``out`` (uint16) = coverages ``values`` in [0, 1] (clipped: FFT round-off) as steps of
+    1/COVERAGE_STEPS, rounded to the nearest; ``values`` is left as it is."""
+    steps = np.multiply(values, np.float32(COVERAGE_STEPS))
+    np.clip(steps, 0.0, COVERAGE_STEPS, out=steps)
+    np.add(steps, 0.5, out=out, casting="unsafe")  # truncated: rounds to the nearest step
 
 
 def _saturating_add(into: np.ndarray, steps: np.ndarray) -> None:
@@ -374,8 +374,7 @@ class _StripSums:
             self.next = np.empty((2, self.planes, b - own[1], self.columns), np.float32)
 
     def add(self, w: int, cover: np.ndarray, whole: np.ndarray) -> None:
-        """Plane w of the strip begun: B(α) and B(ω) over its rows (float32; ``whole`` is
-        consumed)."""
+        """Plane w of the strip begun: B(α) and B(ω) over its rows (float32)."""
         a = self.a
         if self.own is None:
             self.open[0, w, a - self.open_row:] += cover
@@ -387,10 +386,10 @@ class _StripSums:
         if p0 > a:  # the rows shared with earlier strips are complete with this one's share
             self.open[0, w] += cover[:p0 - a]
             self.open[1, w] += whole[:p0 - a]
-            self.keep[w, a:p0] = _coverage(self.open[0, w])
-            self.whole[w, a:p0] = _coverage(self.open[1, w])
-        self.keep[w, p0:p1] = _coverage(cover[p0 - a:p1 - a].copy())  # cover is used after
-        self.whole[w, p0:p1] = _coverage(whole[p0 - a:p1 - a])
+            _coverage(self.keep[w, a:p0], self.open[0, w])
+            _coverage(self.whole[w, a:p0], self.open[1, w])
+        _coverage(self.keep[w, p0:p1], cover[p0 - a:p1 - a])
+        _coverage(self.whole[w, p0:p1], whole[p0 - a:p1 - a])
 
     def end(self) -> None:
         """The strip's planes are all added: round the rows no later strip reaches."""
@@ -399,8 +398,8 @@ class _StripSums:
             return
         done = self.after - self.open_row
         for w in range(self.planes):
-            self.keep[w, self.open_row:self.after] = _coverage(self.open[0, w, :done])
-            self.whole[w, self.open_row:self.after] = _coverage(self.open[1, w, :done])
+            _coverage(self.keep[w, self.open_row:self.after], self.open[0, w, :done])
+            _coverage(self.whole[w, self.open_row:self.after], self.open[1, w, :done])
         self.open, self.open_row = self.open[:, :, done:], self.after
 
 
