@@ -432,6 +432,36 @@ def smooth_texture(shape, rng):
         np.float32)
 
 
+def test_a_nearest_pixel_transform_shared_between_slices_changes_nothing(monkeypatch):
+    """The continuation of slice m behind nearer slices within the gap and the fill of slice
+    m + 2's hidden parts seek the nearest pixel at farness ≥ m: over frame-filling slices one
+    transform serves both. The render equals one that makes each anew (a memory budget turns
+    the sharing off), and makes fewer transforms."""
+    import vrr.engine.composite as composite
+
+    calls = []
+    edt = composite.distance_transform_edt
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return edt(*args, **kwargs)
+
+    monkeypatch.setattr(composite, "distance_transform_edt", counted)
+    rng = np.random.default_rng(5)  # squares of 6 px at 7 slices 1/8 D apart, all frame-filling
+    levels = np.kron(rng.integers(0, 7, (8, 8)), np.ones((6, 6), int))
+    defocus = (levels - 3) * 0.125
+    rgb = smooth_texture(levels.shape, rng)
+
+    def kernel(d, c):
+        return gaussian(0.6 + abs(d) * 4)
+
+    shared = render_slices(rgb, defocus, kernel)
+    made_shared, calls[:] = len(calls), []
+    anew = render_slices(rgb, defocus, kernel, max_memory_bytes=10**12)
+    np.testing.assert_array_equal(shared, anew)
+    assert made_shared < len(calls)
+
+
 def test_cropped_boxes_give_the_frame_sized_result(monkeypatch):
     """Working boxes are only an economy: growing every box to the frame changes nothing.
 

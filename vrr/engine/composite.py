@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
+from scipy.ndimage import distance_transform_edt
 
 from vrr.checks import callables, choice, fraction, number
 from vrr.engine import blur
@@ -168,8 +169,13 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
             return spectra_cache.spectrum(layer.kernels[0 if shared_kernel else channel], shape,
                                           workers=fft_workers)
 
+    # Nearest-pixel transforms one slice makes and a farther one reuses (frame-filling slices);
+    # not with a memory budget, which they would exceed.
+    transforms = _Transforms() if max_memory_bytes is None else None
+
     def planes_of(layer):
-        return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps)
+        return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps,
+                             transforms)
 
     def strip_of(layer, planes, index):
         # The layer's planes were submitted before its strips, so a pool taking tasks in order
@@ -560,7 +566,7 @@ def _out_window(layer: _Layer):
 
 
 def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: int,
-                  gap_steps: float) -> np.ndarray:
+                  gap_steps: float, transforms: _Transforms | None = None) -> np.ndarray:
     """Premultiplied colour, weight and (for an occluder) occluding coverage over the working box.
 
     Returns (C + 1, h, w) or (C + 2, h, w), edge-padded by ``layer.pads``. Where the slice is
@@ -605,13 +611,13 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
         hidden_e, near_e = hidden, near
     np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), weight, out=planes[:channels])
     if any_hidden:  # hidden pixels take the premultiplied colour and weight of their nearest
-        found = _nearest_sources(hidden_e, search, layer.work, layer.margin)
+        found = _nearest_sources(hidden_e, search, layer.work, layer.margin,
+                                 threshold=hide_below, transforms=transforms)
         if found is not None:
-            from vrr.engine.fill import gather_premultiplied
-
-            inner, wanted, rows, cols, (a0, b0) = found
-            gather_premultiplied(planes[(slice(None),) + inner], wanted, rows, cols, image,
-                                 (a0, b0), weight_e, (a0 - search[0], b0 - search[2]))
+            target, rows, cols = found
+            w = weight_e[rows - search[0], cols - search[2]]
+            weight[target] = w
+            planes[:channels][(slice(None),) + target] = image[rows, cols].T * w
     if layer.occludes:
         # The occluding excess ω − α. The slice nearest a pixel's defocus claims all of it
         # (ω = 1 where α ≥ 0.5: nothing shows through the pixel); elsewhere ω = α.
@@ -620,15 +626,16 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
         np.copyto(excess, 0.0, where=weight < 0.5)
         if any_within:  # continued: ω = 1 where the nearest pixel at this depth or farther
             # holds it, else 0
-            found = _nearest_sources(near_e, search, layer.work, layer.margin, where=within)
+            # (the transform is kept for the fill of slice here + ⌊gap⌋, which seeks the same)
+            found = _nearest_sources(near_e, search, layer.work, layer.margin, where=within,
+                                     threshold=here, transforms=transforms,
+                                     keep=hide_below + 1)
             if found is None:
                 excess[within] = 0.0  # nothing at this depth or farther to continue from
             else:
-                from vrr.engine.fill import gather_excess
-
-                inner, wanted, rows, cols, (a0, b0) = found
-                gather_excess(excess[inner], wanted, rows, cols, weight_e,
-                              (a0 - search[0], b0 - search[2]), weight[inner])
+                target, rows, cols = found
+                held = (weight_e[rows - search[0], cols - search[2]] > 0).astype(np.float32)
+                excess[target] = np.maximum(held - weight[target], 0.0)
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
         rows = padded.shape[1]
         padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]
@@ -638,27 +645,47 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     return padded
 
 
+class _Transforms:
+    """Nearest-pixel transforms kept for a farther slice (thread-safe). The continuation of
+    slice m behind nearer slices within the gap seeks the nearest pixel of farness ≥ m, and so
+    does the fill of the hidden parts of slice m + ⌊gap⌋: over the same box (frame-filling
+    slices) it is the same transform. Keyed by (farness threshold, box); each is taken once, and
+    those below the least threshold still to come are dropped."""
+
+    def __init__(self):
+        self._kept: dict = {}
+        self._lock = threading.Lock()
+
+    def take(self, key):
+        with self._lock:
+            return self._kept.pop(key, None)
+
+    def keep(self, key, value, *, below: int) -> None:
+        with self._lock:
+            self._kept = {k: v for k, v in self._kept.items() if k[0] >= below}
+            self._kept[key] = value
+
+
 def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
-                     where: np.ndarray | None = None):
+                     where: np.ndarray | None = None, threshold: int | None = None,
+                     transforms: _Transforms | None = None, keep: int | None = None):
     """For each hidden pixel of the working box, the nearest pixel that is not hidden.
 
     ``hidden_e`` is the hidden mask over the search box ``search`` (frame coordinates, containing
     ``work``); with ``where`` (a mask over ``work``, within the hidden pixels) only those pixels
-    are wanted. The nearest pixels are found by an exact Euclidean feature transform
-    (:func:`vrr.engine.fill.feature_transform`) over the hidden pixels wanted, grown by
-    ``margin`` within the search box: what lies farther than the margin inside an occluder is
-    never seen (the occluder's blurred coverage is 1 there, for this slice and all behind it),
-    so the transform need not reach further, and over a small occluder in a large layer it
-    costs a small part of the box.
+    are wanted. The nearest pixels are found by a Euclidean distance transform over the hidden
+    pixels wanted, grown by ``margin`` within the search box: what lies farther than the margin
+    inside an occluder is never seen (the occluder's blurred coverage is 1 there, for this slice
+    and all behind it), so the transform need not reach further, and over a small occluder in a
+    large layer it costs a small part of the box. ``hidden_e`` holds the pixels of farness below
+    ``threshold``: a transform of the same threshold and box kept in ``transforms`` is used
+    instead of a new one, and with ``keep`` (the least threshold a farther slice may ask for)
+    the one used here is kept for it.
 
-    Returns ``(inner, wanted, rows, cols, region)``: ``inner``, the slices of the working box
-    that hold every wanted pixel; ``wanted``, their mask there; ``rows``, ``cols``, their
-    nearest pixels (−1: none) relative to ``region``, the (row, column) where the transform's
-    box starts in the frame; or None when none is wanted or none can be taken from (every
-    pixel in reach is hidden).
+    Returns ``(target, rows, cols)``: the wanted pixels as an index into the working box, and
+    their nearest pixels' frame rows and columns; or None when none is wanted or none can be
+    taken from (every pixel in reach is hidden).
     """
-    from vrr.engine.fill import feature_transform  # numba: loaded only by renders that fill
-
     r0, r1, c0, c1 = work
     s0, _, t0, _ = search
     hidden_w = hidden_e[r0 - s0:r1 - s0, c0 - t0:c1 - t0] if where is None else where
@@ -674,16 +701,21 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
     hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
     if hidden.all():
         return None
-    ir, ic = feature_transform(hidden)
-    # The wanted pixels' box inside the working box.
-    g0, g1 = r0 + int(rows[0]), r0 + int(rows[-1]) + 1
-    h0, h1 = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
+    key = (threshold, a0, a1, b0, b1)
+    found = transforms.take(key) if transforms is not None else None
+    if found is None:
+        found = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+    ir, ic = found
+    if transforms is not None and keep is not None:
+        transforms.keep(key, found, below=keep)
+    # The wanted pixels inside the working box.
+    g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
     inner = (slice(g0 - a0, g1 - a0), slice(h0 - b0, h1 - b0))
     mask = hidden[inner]
     if where is not None:
         mask = mask & where[g0 - r0:g1 - r0, h0 - c0:h1 - c0]
-    return ((slice(g0 - r0, g1 - r0), slice(h0 - c0, h1 - c0)), mask, ir[inner], ic[inner],
-            (a0, b0))
+    ti, tj = np.nonzero(mask)
+    return ((ti + (g0 - r0), tj + (h0 - c0)), ir[inner][ti, tj] + a0, ic[inner][ti, tj] + b0)
 
 
 def _blur_strip(layer: _Layer, planes: np.ndarray, index: int, channels: int, shared: bool,
