@@ -9,8 +9,8 @@ Run by hand (not part of the test suite)::
 
 ``--whole-process`` times whole ``vrr simulate`` processes of this tree and of ``--previous``
 in alternation (medians of ``--rounds``; warm kernel caches, so that the difference is the
-render, numba's import and its compiled code's cache load included). The first run of this
-tree, with an empty numba cache (its compilation), is reported apart.
+render, and any compiled code's import and cache load with it). The first run of this tree,
+with empty kernel and numba caches, is reported apart.
 
 Scenes (the kernels are made once, before any timing: only the render is timed):
 
@@ -175,14 +175,16 @@ def measure(name, rounds, methods):
         "transforms": lambda: transforms_alone(rgb, dmap, kernel_for, shared),
     }
     times = {m: [] for m in methods}
+    times.update({f"{m} cpu": [] for m in methods})
     for m in methods:
         run[m]()  # warm: caches, page faults, thread pools
     for _ in range(rounds):
         for m in methods:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run[m]()
             times[m].append(time.perf_counter() - t0)
-    return {m: times[m] for m in methods}
+            times[f"{m} cpu"].append(time.process_time() - c0)  # all threads: less load noise
+    return times
 
 
 def profile(name, sort):
@@ -249,7 +251,7 @@ def whole_process(args, trees):
                   f"warm kernel cache")
             for tree, m in med.items():
                 print(f"| {tree} | {m:.2f} s | {', '.join(f'{t:.2f}' for t in times[tree])} |")
-            print(f"first run of this tree (numba compiles, kernel cache cold): {first:.2f} s")
+            print(f"first run of this tree (kernel and numba caches empty): {first:.2f} s")
             if len(med) > 1:
                 (_, new), (_, old) = list(med.items())[:2]
                 print(f"previous / this tree: {old / new:.2f}×")
@@ -288,7 +290,7 @@ def main(argv=None):
         if args.whole_process:
             return whole_process(args, trees)
         for name in args.scenes.split(","):
-            results = {t: {"vrr": [], "straightforward": [], "transforms": []} for t in trees}
+            results = {t: {} for t in trees}
             for _ in range(args.rounds):  # one render of each method per process and round
                 for tree, path in trees.items():
                     env = dict(os.environ, PYTHONPATH=f"{path}{os.pathsep}{ROOT}")
@@ -297,7 +299,7 @@ def main(argv=None):
                          "--rounds", "1"], env=env, check=True, capture_output=True, text=True,
                         cwd=ROOT).stdout
                     for m, v in json.loads(out.splitlines()[-1]).items():
-                        results[tree][m] += v
+                        results[tree].setdefault(m, []).extend(v)
             med = {t: {m: statistics.median(v) for m, v in r.items()} for t, r in results.items()}
             print(f"\n{name} (load average now {os.getloadavg()[0]:.2f})")
             print("| engine | vrr render, median s (runs) | straightforward, same process | "
@@ -308,9 +310,14 @@ def main(argv=None):
                 print(f"| {tree} | {m['vrr']:.3f} ({runs}) | {m['straightforward']:.3f} | "
                       f"{m['straightforward'] / m['vrr']:.2f}× | {m['transforms']:.3f} "
                       f"({m['straightforward'] / m['transforms']:.2f}×) |")
+            print("CPU time (all threads), medians: | engine | vrr | straightforward | ratio |")
+            for tree, m in med.items():
+                print(f"| {tree} | {m['vrr cpu']:.3f} | {m['straightforward cpu']:.3f} | "
+                      f"{m['straightforward cpu'] / m['vrr cpu']:.2f}× |")
             if len(med) > 1:
                 (_, new), (_, old) = list(med.items())[:2]
-                print(f"previous / this tree: {old['vrr'] / new['vrr']:.2f}×")
+                print(f"previous / this tree: {old['vrr'] / new['vrr']:.2f}× (wall), "
+                      f"{old['vrr cpu'] / new['vrr cpu']:.2f}× (CPU)")
     return None
 
 
