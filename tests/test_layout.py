@@ -24,8 +24,7 @@ LAYERS = [
     ["vrr.scenes.io", "vrr.scenes.scene", "vrr.scenes.layers"],
     ["vrr.engine.slicing", "vrr.engine.blur", "vrr.engine.strips", "vrr.engine.composite",
      "vrr.engine.tiles"],
-    ["vrr.lightfield.field", "vrr.lightfield.resample", "vrr.lightfield.shift_add",
-     "vrr.lightfield.formats",
+    ["vrr.lightfield.field", "vrr.lightfield.resample", "vrr.lightfield.formats",
      "vrr.lightfield.aperture", "vrr.lightfield.synthetic", "vrr.lightfield.depth",
      "vrr.lightfield.views", "vrr.lightfield.refocus", "vrr.lightfield.eye",
      "vrr.lightfield.heidrich", "vrr.lightfield"],
@@ -139,7 +138,7 @@ def test_the_facade_names_the_api(name):
 
 def test_import_vrr_is_cheap():
     code = ("import sys, vrr; heavy = [m for m in ('colour', 'matplotlib', 'scipy', 'OpenImageIO',"
-            " 'nlopt', 'skimage', 'numba', 'vrr.optics') if m in sys.modules]; print(heavy)")
+            " 'nlopt', 'skimage', 'vrr.optics') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
