@@ -169,8 +169,13 @@ def render_slices(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.125
             return spectra_cache.spectrum(layer.kernels[0 if shared_kernel else channel], shape,
                                           workers=fft_workers)
 
+    # Nearest-pixel transforms one slice makes and a farther one reuses (frame-filling slices);
+    # not with a memory budget, which they would exceed.
+    transforms = _Transforms() if max_memory_bytes is None else None
+
     def planes_of(layer):
-        return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps)
+        return _layer_planes(layer, image, farthest, sign * layer.slice.index, gap_steps,
+                             transforms)
 
     def strip_of(layer, planes, index):
         # The layer's planes were submitted before its strips, so a pool taking tasks in order
@@ -326,12 +331,12 @@ def transform_plan(rgb, defocus_d, kernel_for: Callable, *, step_d: float = 0.12
 COVERAGE_STEPS = 65535
 
 
-def _coverage(values: np.ndarray) -> np.ndarray:
-    """Coverages in [0, 1] (clipped: FFT round-off) as uint16 steps of 1/COVERAGE_STEPS."""
-    np.clip(values, 0.0, 1.0, out=values)
-    values *= COVERAGE_STEPS
-    values += 0.5
-    return values.astype(np.uint16)  # rounds to the nearest step
+def _coverage(out: np.ndarray, values: np.ndarray) -> None:
+    """``out`` (uint16) = coverages ``values`` in [0, 1] (clipped: FFT round-off) as steps of
+    1/COVERAGE_STEPS, rounded to the nearest; ``values`` is left as it is."""
+    steps = np.multiply(values, np.float32(COVERAGE_STEPS))
+    np.clip(steps, 0.0, COVERAGE_STEPS, out=steps)
+    np.add(steps, 0.5, out=out, casting="unsafe")  # truncated: rounds to the nearest step
 
 
 def _saturating_add(into: np.ndarray, steps: np.ndarray) -> None:
@@ -375,8 +380,7 @@ class _StripSums:
             self.next = np.empty((2, self.planes, b - own[1], self.columns), np.float32)
 
     def add(self, w: int, cover: np.ndarray, whole: np.ndarray) -> None:
-        """Plane w of the strip begun: B(α) and B(ω) over its rows (float32; ``whole`` is
-        consumed)."""
+        """Plane w of the strip begun: B(α) and B(ω) over its rows (float32)."""
         a = self.a
         if self.own is None:
             self.open[0, w, a - self.open_row:] += cover
@@ -388,10 +392,10 @@ class _StripSums:
         if p0 > a:  # the rows shared with earlier strips are complete with this one's share
             self.open[0, w] += cover[:p0 - a]
             self.open[1, w] += whole[:p0 - a]
-            self.keep[w, a:p0] = _coverage(self.open[0, w])
-            self.whole[w, a:p0] = _coverage(self.open[1, w])
-        self.keep[w, p0:p1] = _coverage(cover[p0 - a:p1 - a].copy())  # cover is used after
-        self.whole[w, p0:p1] = _coverage(whole[p0 - a:p1 - a])
+            _coverage(self.keep[w, a:p0], self.open[0, w])
+            _coverage(self.whole[w, a:p0], self.open[1, w])
+        _coverage(self.keep[w, p0:p1], cover[p0 - a:p1 - a])
+        _coverage(self.whole[w, p0:p1], whole[p0 - a:p1 - a])
 
     def end(self) -> None:
         """The strip's planes are all added: round the rows no later strip reaches."""
@@ -400,8 +404,8 @@ class _StripSums:
             return
         done = self.after - self.open_row
         for w in range(self.planes):
-            self.keep[w, self.open_row:self.after] = _coverage(self.open[0, w, :done])
-            self.whole[w, self.open_row:self.after] = _coverage(self.open[1, w, :done])
+            _coverage(self.keep[w, self.open_row:self.after], self.open[0, w, :done])
+            _coverage(self.whole[w, self.open_row:self.after], self.open[1, w, :done])
         self.open, self.open_row = self.open[:, :, done:], self.after
 
 
@@ -562,7 +566,7 @@ def _out_window(layer: _Layer):
 
 
 def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: int,
-                  gap_steps: float) -> np.ndarray:
+                  gap_steps: float, transforms: _Transforms | None = None) -> np.ndarray:
     """Premultiplied colour, weight and (for an occluder) occluding coverage over the working box.
 
     Returns (C + 1, h, w) or (C + 2, h, w), edge-padded by ``layer.pads``. Where the slice is
@@ -588,38 +592,50 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     far_w = farthest[r0:r1, c0:c1]
     hidden = far_w < hide_below
     any_hidden = bool(hidden.any())
-    within = (far_w < here) & ~hidden if layer.occludes else None
+    # Pixels in front within the gap: nearer than this slice (a superset of the hidden ones).
+    near = far_w < here if layer.occludes else None
+    within = near != hidden if layer.occludes else None
     any_within = layer.occludes and bool(within.any())
-    if any_hidden or any_within:
-        # The search box, and the working box's place in it.
-        search = _grow(layer.work, layer.margin, (height, width))
+    weight = planes[channels]
+    # The search box, and the working box's place in it (the same box for a frame-filling slice:
+    # then the masks and weights over the working box serve).
+    search = _grow(layer.work, layer.margin, (height, width))
+    if (any_hidden or any_within) and search != layer.work:
         far_e = farthest[search[0]:search[1], search[2]:search[3]]
         weight_e = layer.slice.weight_map(search)
-        planes[channels] = weight_e[r0 - search[0]:r1 - search[0], c0 - search[2]:c1 - search[2]]
-    else:
-        planes[channels] = layer.slice.weight_map(layer.work)
-    np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), planes[channels], out=planes[:channels])
+        weight[...] = weight_e[r0 - search[0]:r1 - search[0], c0 - search[2]:c1 - search[2]]
+        hidden_e = far_e < hide_below if any_hidden else None
+        near_e = far_e < here if any_within else None
+    else:  # the fills read source weights, which they never write: the weight plane serves
+        weight_e = layer.slice.weight_map(layer.work, out=weight)
+        hidden_e, near_e = hidden, near
+    np.multiply(np.moveaxis(image[r0:r1, c0:c1], -1, 0), weight, out=planes[:channels])
     if any_hidden:  # hidden pixels take the premultiplied colour and weight of their nearest
-        found = _nearest_sources(far_e < hide_below, search, layer.work, layer.margin)
+        found = _nearest_sources(hidden_e, search, layer.work, layer.margin,
+                                 threshold=hide_below, transforms=transforms)
         if found is not None:
             target, rows, cols = found
             w = weight_e[rows - search[0], cols - search[2]]
-            planes[channels][target] = w
+            weight[target] = w
             planes[:channels][(slice(None),) + target] = image[rows, cols].T * w
     if layer.occludes:
-        occluding = planes[channels + 1]  # ω, then the excess ω − α
-        np.copyto(occluding, planes[channels])
-        # The slice nearest a pixel's defocus claims all of it: nothing shows through the pixel.
-        np.copyto(occluding, 1.0, where=planes[channels] >= 0.5)
-        if any_within:  # continued: 1 where the nearest pixel at this depth or farther holds it
-            found = _nearest_sources(far_e < here, search, layer.work, layer.margin, where=within)
+        # The occluding excess ω − α. The slice nearest a pixel's defocus claims all of it
+        # (ω = 1 where α ≥ 0.5: nothing shows through the pixel); elsewhere ω = α.
+        excess = planes[channels + 1]
+        np.subtract(1.0, weight, out=excess)
+        np.copyto(excess, 0.0, where=weight < 0.5)
+        if any_within:  # continued: ω = 1 where the nearest pixel at this depth or farther
+            # holds it, else 0
+            # (the transform is kept for the fill of slice here + ⌊gap⌋, which seeks the same)
+            found = _nearest_sources(near_e, search, layer.work, layer.margin, where=within,
+                                     threshold=here, transforms=transforms,
+                                     keep=hide_below + 1)
             if found is None:
-                occluding[within] = 0.0  # nothing at this depth or farther to continue from
+                excess[within] = 0.0  # nothing at this depth or farther to continue from
             else:
                 target, rows, cols = found
-                occluding[target] = weight_e[rows - search[0], cols - search[2]] > 0
-        np.subtract(occluding, planes[channels], out=occluding)
-        np.maximum(occluding, 0.0, out=occluding)  # ω ≥ α: a guard against round-off only
+                held = (weight_e[rows - search[0], cols - search[2]] > 0).astype(np.float32)
+                excess[target] = np.maximum(held - weight[target], 0.0)
     if top or bottom or left or right:  # replicate the frame's edge pixels outward, in place
         rows = padded.shape[1]
         padded[:, top:top + r1 - r0, :left] = planes[:, :, :1]
@@ -629,8 +645,30 @@ def _layer_planes(layer: _Layer, image: np.ndarray, farthest: np.ndarray, here: 
     return padded
 
 
+class _Transforms:
+    """Nearest-pixel transforms kept for a farther slice (thread-safe). The continuation of
+    slice m behind nearer slices within the gap seeks the nearest pixel of farness ≥ m, and so
+    does the fill of the hidden parts of slice m + ⌊gap⌋: over the same box (frame-filling
+    slices) it is the same transform. Keyed by (farness threshold, box); each is taken once, and
+    those below the least threshold still to come are dropped."""
+
+    def __init__(self):
+        self._kept: dict = {}
+        self._lock = threading.Lock()
+
+    def take(self, key):
+        with self._lock:
+            return self._kept.pop(key, None)
+
+    def keep(self, key, value, *, below: int) -> None:
+        with self._lock:
+            self._kept = {k: v for k, v in self._kept.items() if k[0] >= below}
+            self._kept[key] = value
+
+
 def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
-                     where: np.ndarray | None = None):
+                     where: np.ndarray | None = None, threshold: int | None = None,
+                     transforms: _Transforms | None = None, keep: int | None = None):
     """For each hidden pixel of the working box, the nearest pixel that is not hidden.
 
     ``hidden_e`` is the hidden mask over the search box ``search`` (frame coordinates, containing
@@ -639,7 +677,10 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
     pixels wanted, grown by ``margin`` within the search box: what lies farther than the margin
     inside an occluder is never seen (the occluder's blurred coverage is 1 there, for this slice
     and all behind it), so the transform need not reach further, and over a small occluder in a
-    large layer it costs a small part of the box.
+    large layer it costs a small part of the box. ``hidden_e`` holds the pixels of farness below
+    ``threshold``: a transform of the same threshold and box kept in ``transforms`` is used
+    instead of a new one, and with ``keep`` (the least threshold a farther slice may ask for)
+    the one used here is kept for it.
 
     Returns ``(target, rows, cols)``: the wanted pixels as an index into the working box, and
     their nearest pixels' frame rows and columns; or None when none is wanted or none can be
@@ -660,7 +701,13 @@ def _nearest_sources(hidden_e: np.ndarray, search, work, margin: int, *,
     hidden = hidden_e[a0 - s0:a1 - s0, b0 - t0:b1 - t0]
     if hidden.all():
         return None
-    ir, ic = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+    key = (threshold, a0, a1, b0, b1)
+    found = transforms.take(key) if transforms is not None else None
+    if found is None:
+        found = distance_transform_edt(hidden, return_distances=False, return_indices=True)
+    ir, ic = found
+    if transforms is not None and keep is not None:
+        transforms.keep(key, found, below=keep)
     # The wanted pixels inside the working box.
     g0, g1, h0, h1 = max(a0, r0), min(a1, r1), max(b0, c0), min(b1, c1)
     inner = (slice(g0 - a0, g1 - a0), slice(h0 - b0, h1 - b0))
