@@ -161,6 +161,15 @@ def _pupil_field(coeff_key: bytes, pupil_mm, wavelength_nm, dx_mm, sce_rho, ctyp
     """
     h, amp, energy_scale = _pupil_grid(pupil_mm, dx_mm, sce_rho)
     W = _wavefront_on_grid(coeff_key, pupil_mm, dx_mm)
+    if ctype is np.complex64:
+        # Single-precision kernels: the exponential only where the pupil is (a fifth of the box
+        # lies outside the disc), of the phase reduced to [0, 2π) in double and taken in single
+        # (error ≤ 1e-6 of the amplitude; 2.7 → 2.0 ms at 171 samples across).
+        inside = amp > 0
+        phase = np.remainder(W[inside] * (-2.0 * np.pi / (wavelength_nm * 1e-3)), 2.0 * np.pi)
+        field = np.zeros(W.shape, dtype=np.complex64)
+        field[inside] = amp[inside].astype(np.float32) * np.exp(1j * phase.astype(np.float32))
+        return h, field, energy_scale
     field = amp * np.exp((-2j * np.pi / (wavelength_nm * 1e-3)) * W)
     return h, field.astype(ctype, copy=False), energy_scale
 
@@ -213,7 +222,21 @@ def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0, fract
     g = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
     if fraction is None:
         return float(g.max())
-    return float(np.quantile(g[:n_area], fraction))
+    return _quantile(g[:n_area], fraction)
+
+
+def _quantile(values, fraction):
+    """``np.quantile(values, fraction)`` (its default 'linear' rule, the same number to the bit)
+    from two order statistics: a tenth of its time on the check grid's ~5000 slopes, which every
+    PSF's plan reads (0.6 → 0.06 ms a PSF; a 31-wavelength bank plans ~600 of them)."""
+    v = np.asarray(values, dtype=float).ravel()
+    pos = fraction * (v.size - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, v.size - 1)
+    part = np.partition(v, (lo, hi))
+    a, b, t = float(part[lo]), float(part[hi]), pos - lo
+    # numpy's _lerp: a + (b − a)·t, taken from b's side where t ≥ 0.5
+    return b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0,
@@ -283,7 +306,7 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
     d = float(defocus_d)
     spot = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
     g = float(spot.max()) * 1e-3
-    g_spot = float(np.quantile(spot[:n_area], SPOT_FRACTION)) * 1e-3
+    g_spot = _quantile(spot[:n_area], SPOT_FRACTION) * 1e-3
     field_needed = 2.0 * g_spot + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
     if size * a < field_needed * (1 - 1e-9):
         need = required_size(coefficients_um, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
