@@ -126,6 +126,19 @@ def test_best_focus_is_the_highest_strehl_of_a_dense_scan():
     assert best_focus(c, **kw) == pytest.approx(dense, abs=0.005)
 
 
+def test_best_focus_of_two_near_equal_peaks_is_the_higher():
+    # Strong spherical aberration with coma has two through-focus peaks 0.2 D apart whose
+    # heights differ by 2 % (−0.12 D: 0.2315, +0.09 D: 0.2261): the search must refine the
+    # higher one, found here by brute force at 0.005 D
+    c = np.zeros(13)
+    c[12], c[8] = 0.12, 0.05
+    kw = dict(pupil_mm=6.0, wavelength_nm=550.0)
+    grid = np.arange(-0.3, 0.3, 0.005)
+    dense = grid[int(np.argmax([strehl_ratio(c, defocus_d=d, **kw) for d in grid]))]
+    assert dense == pytest.approx(-0.12, abs=0.01)  # the case is what it says
+    assert best_focus(c, **kw) == pytest.approx(dense, abs=0.005)
+
+
 def test_myope_at_40cm_keeps_half_a_diopter_of_blur():
     eye = Eye(_astigmat(0, 90, sphere_eq_d=-3.0), 6.0, 550.0)
     a = eye.accommodation_d(0.4, pupil_mm=6.0)

@@ -389,9 +389,10 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
     Scans ΔD around the second-order and paraxial refractions (widened by the defocus equivalent
     of the higher-order RMS) in steps of the depth of focus (λ/14 RMS, Maréchal: a third of the
     aberration-free through-focus peak's half width) or finer than 1/100 of the range, with a
-    coarse pupil sampling and the FFT's samples of the PSF; then refines the best step by Brent's
-    search (parabolic and golden-section steps) to 5·10⁻⁴ D with the zoomed peak at full sampling
-    (the peak's candidates found once, at the best step).
+    coarse pupil sampling and the FFT's samples of the PSF (every other step, then the neighbours
+    of the best ones); evaluates each local maximum near the best with the zoomed peak at full
+    sampling; then refines the highest one by Brent's search (parabolic and golden-section
+    steps) to 5·10⁻⁴ D with the zoomed peak (the peak's candidates found once, at that step).
     """
     c = np.ascontiguousarray(coefficients_um, dtype=float)
     return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
@@ -473,24 +474,55 @@ def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
     n_scan = _samples_across(c, pupil_mm, wavelength_nm, (grid[0], grid[-1]), SCAN_SAMPLES)
     U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_scan, wavelength_nm)
     vals = _through_focus(U0, axis, total, n_scan, wavelength_nm, grid)
-    i = int(np.nanargmax(vals))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    m = float(grid[i]) if 0 < i < grid.size - 1 else 0.5 * (a + b)
-    # refinement: one field at the sampling the bracket's steeper end needs
-    n_fine = _samples_across(c, pupil_mm, wavelength_nm, (a, b), 256)
-    U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_fine, wavelength_nm)
-
+    # Each basin's best step is evaluated with the zoomed peak (at the sampling its bracket's
+    # steeper end needs); the refinement runs in the highest one.
+    start = None
+    for i in _basins(vals):
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+        m = float(grid[i]) if 0 < i < grid.size - 1 else 0.5 * (a + b)
+        n_fine = _samples_across(c, pupil_mm, wavelength_nm, (a, b), 256)
+        U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_fine, wavelength_nm)
+        with _serial_blas():
+            # the bracket spans a step or two of the depth of focus: the peak's candidates found
+            # once at its best step are each zoomed at every ΔD tried (no FFT per evaluation)
+            found = _brightest(U0 * _phase(m, axis, wavelength_nm), n_fine, 3)
+            peak = _zoomed_peak(U0, found, _phase_vector(m, axis, wavelength_nm))
+        if start is None or peak / total**2 > start[0]:
+            start = (peak / total**2, a, b, m, peak, U0, axis, found)
+    _, a, b, m, peak, U0, axis, found = start
     with _serial_blas():
-        # the bracket spans a step or two of the depth of focus: the peak's candidates found
-        # once at its middle are each zoomed at every ΔD tried (no FFT per evaluation)
-        found = _brightest(U0 * _phase(m, axis, wavelength_nm), n_fine, 3)
         return _brent(lambda d: _zoomed_peak(U0, found, _phase_vector(d, axis, wavelength_nm)),
-                      a, b, m)
+                      a, b, m, peak)
 
 
-def _brent(s, a, b, x):
+#: Local maxima of the scan within this share of its best are each evaluated with the zoomed
+#: peak, and the refinement runs in the highest: the scan's coarse PSF samples can rank two
+#: near-equal peaks of a strongly aberrated eye the wrong way round (Z₄⁰ = 0.12 µm at 6 mm:
+#: −0.12 D, Strehl 0.2315, against +0.09 D, 0.2261).
+BASIN_FRACTION = 0.8
+
+
+def _basins(vals):
+    """Indices of the scan's local maxima (NaN steps skipped) within :data:`BASIN_FRACTION` of
+    its best, the best first; maxima two steps or less from a higher one are its own."""
+    taken = np.flatnonzero(~np.isnan(vals))
+    v = vals[taken]
+    top = float(v.max())
+    peaks = [int(taken[k]) for k in range(v.size)
+             if v[k] >= BASIN_FRACTION * top and (k == 0 or v[k] >= v[k - 1])
+             and (k == v.size - 1 or v[k] >= v[k + 1])]
+    peaks.sort(key=lambda i: -vals[i])
+    kept = []
+    for i in peaks:
+        if all(abs(i - j) > 2 for j in kept):
+            kept.append(i)
+    return kept
+
+
+def _brent(s, a, b, x, sx=None):
     """Brent's search for the maximum of ``s`` on [a, b] from ``x`` inside it, until the bracket
-    is :data:`FOCUS_TOLERANCE_D` wide (Brent 1973, as in Numerical Recipes' ``brent``).
+    is :data:`FOCUS_TOLERANCE_D` wide (Brent 1973, as in Numerical Recipes' ``brent``); returns
+    (where, the maximum). ``sx``: s(x) where the caller has it.
 
     Parabolic steps through the three best points where they fall well inside the bracket, a
     golden-section step where not: near a smooth peak it needs about half the evaluations of the
@@ -499,7 +531,7 @@ def _brent(s, a, b, x):
     tol = FOCUS_TOLERANCE_D / 4.0  # stops when max(x − a, b − x) ≤ 2·tol
     cg = 1.0 - GOLDEN
     v = w = x
-    fx = fv = fw = -s(x)
+    fx = fv = fw = -(s(x) if sx is None else sx)
     d = e = 0.0
     while True:
         xm = 0.5 * (a + b)
