@@ -543,12 +543,20 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
     ``field`` is the dense (2h + 1)² pupil function; ``factor`` the 1-D defocus factor
     (:func:`_defocus_factor`) or None; L, q, P from :func:`_plan`.
     """
-    values = field * factor[:, None] if factor is not None else field.astype(ctype)
-    if factor is not None:
-        values *= factor[None, :]
     mp = 2 * h + 1
     workers = -1 if workers is None else workers
     idx = np.arange(size) - size // 2
+    if integrate:
+        # the pupil times its defocus factor written straight into the zero-padded FFT buffer
+        buf = np.zeros((P, P), dtype=ctype)
+        values = buf[:mp, :mp]
+    else:
+        values = np.empty((mp, mp), dtype=ctype)
+    if factor is not None:
+        np.multiply(field, factor[:, None], out=values)
+        values *= factor[None, :]
+    else:
+        values[...] = field
     if not integrate:
         # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly):
         # samples that share an index mod L are summed; the origin sample goes to index 0
@@ -567,10 +575,14 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
         # Pruned 2-D FFT, zero-padded to P × P: only the mp pupil rows are transformed along x.
         # The pupil sits at the grid's corner, not centred on index 0 (the ifftshift convention):
         # a circular shift of the pupil only multiplies U by a linear phase, which |U|² drops
-        # (0.48 against 0.78 ms at P = 350 without the wrapped copies).
-        rows = sfft.fft(values, n=P, axis=1, workers=workers)
-        U = sfft.fft(rows, n=P, axis=0, workers=workers, overwrite_x=True)
-        del rows
+        # (0.48 against 0.78 ms at P = 350 without the wrapped copies). Both passes run in the
+        # one buffer, in place: no padded copies (3–14 % of a complex64 PSF at P = 252–420).
+        rows = buf[:mp]
+        done = sfft.fft(rows, axis=1, workers=workers, overwrite_x=True)
+        if not np.shares_memory(done, buf):
+            rows[...] = done  # scipy.fft may return a new array: keep the buffer's copy
+        U = sfft.fft(buf, axis=0, workers=workers, overwrite_x=True)
+        del rows, done, buf, values
         intensity = U.real**2
         intensity += U.imag**2
         del U
