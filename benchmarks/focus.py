@@ -7,10 +7,12 @@ Run by hand (not part of the test suite), from the repository root::
 Every bundled eye measured over at least the largest pupil asked (``wavefronts/*.csv``, one eye a
 file) gets its best focus (:meth:`vrr.Eye.best_focus_d`, at its data wavelength) with the cache
 cleared, round after round; each eye's time is the median of its rounds and the table gives the
-median and the slowest over the eyes, with the load average (on a machine shared with other work,
-compare figures from one run: ``--compare DIR`` times another checkout in alternation, in its
-own processes, e.g. a ``git worktree`` of an earlier commit). The best foci are printed as a
-checksum, and with ``--compare`` the largest difference between the two checkouts.
+median and the slowest over the eyes, and the median CPU time (both threads of the scan's FFTs
+counted; less sensitive to other processes than the wall time), with the load average (on a
+machine shared with other work, compare figures from one run: ``--compare DIR`` times another
+checkout in alternation, in its own processes, e.g. a ``git worktree`` of an earlier commit).
+The best foci are printed as a checksum, and with ``--compare`` the largest difference between
+the two checkouts.
 """
 
 from __future__ import annotations
@@ -51,9 +53,9 @@ def one_round(pupils):
         rows = []
         for e in found:
             clear_caches()
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             bf = e.best_focus_d(p)
-            rows.append((time.perf_counter() - t, bf))
+            rows.append((time.perf_counter() - t, bf, time.process_time() - cpu))
         res[p] = rows
     return res
 
@@ -94,17 +96,20 @@ def main(argv=None):
                                  capture_output=True, text=True).stdout
             runs[name].append(json.loads(out))
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
-    print("| checkout | pupil | eyes | median per eye | slowest | checksum Σ best focus (D) |")
-    print("|---|---|---|---|---|---|")
+    print("| checkout | pupil | eyes | median per eye | slowest | CPU time, median per eye | "
+          "checksum Σ best focus (D) |")
+    print("|---|---|---|---|---|---|---|")
     best = {}
     for name, rounds in runs.items():
         for pk in rounds[0]:
             per_eye = [statistics.median(r[pk][i][0] for r in rounds)
                        for i in range(len(rounds[0][pk]))]
+            cpu = [statistics.median(r[pk][i][2] for r in rounds)
+                   for i in range(len(rounds[0][pk]))]
             best[name, pk] = [v[1] for v in rounds[0][pk]]
             print(f"| {name} | {float(pk):g} mm | {len(per_eye)} | "
                   f"{statistics.median(per_eye):.3f} s | {max(per_eye):.3f} s | "
-                  f"{sum(best[name, pk]):.4f} |")
+                  f"{statistics.median(cpu):.3f} s | {sum(best[name, pk]):.4f} |")
     if args.compare:
         for pk in runs["this"][0]:
             d = max(abs(a - b) for a, b in zip(best["this", pk], best["compare", pk], strict=True))

@@ -379,6 +379,8 @@ def main(argv=None):
     tiles = f" in tiles of {args.tile_px} px" if args.tile_px else ""
     print(f"render: vrr{tiles} {tv:.3f} s (best of {args.repeats}: "
           f"{', '.join(f'{t:.3f}' for t in times_v)})")
+    print(f"PSF bank / render: {t_bank / tv:.2f}; the bank's share of bank + render "
+          f"{t_bank / (t_bank + tv):.0%} (issue 13, goal 3: the bank ≤ a quarter of the render)")
     if times_s:
         ts = min(times_s)
         print(f"straightforward {ts:.3f} s ({n_slices} slices × 3 channels full-frame) → vrr is "

@@ -389,8 +389,8 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
     Scans ΔD around the second-order and paraxial refractions (widened by the defocus equivalent
     of the higher-order RMS) in steps of the depth of focus (λ/14 RMS, Maréchal: a third of the
     aberration-free through-focus peak's half width) or finer than 1/100 of the range, with a
-    coarse pupil sampling and the FFT's samples of the PSF (every other step, then the neighbours
-    of the best ones); evaluates each local maximum near the best with the zoomed peak at full
+    coarse pupil sampling and the FFT's samples of the PSF (every third step, then the steps
+    beside the best ones); evaluates each local maximum near the best with the zoomed peak at full
     sampling; then refines the highest one by Brent's search (parabolic and golden-section
     steps) to 5·10⁻⁴ D with the zoomed peak (the peak's candidates found once, at that step).
     """
@@ -427,17 +427,18 @@ def _scan(U0, axis, total, n, wavelength_nm, defoci):
     return out / total**2
 
 
-#: Steps of the through-focus scan first taken (every other one), and the share of the best
-#: value above which a taken step's two neighbours are scanned too. The steps are a third of
-#: the aberration-free peak's half width, so a skipped step holds the maximum only next to a
-#: taken one within ~10 % of it; 0.8 leaves room for the scan's coarse PSF samples.
-SCAN_STRIDE = 2
+#: Steps of the through-focus scan first taken (every third one), and the share of the best
+#: value above which the steps between a taken one and its neighbours are scanned too. Every
+#: skipped step lies next to a taken one, and the steps are a third of the aberration-free
+#: peak's half width, so a skipped step holds the maximum only next to a taken one within ~10 %
+#: of it; 0.8 leaves room for the scan's coarse PSF samples.
+SCAN_STRIDE = 3
 SCAN_FILL_FRACTION = 0.8
 
 
 def _through_focus(U0, axis, total, n, wavelength_nm, grid):
     """The coarse Strehl over ``grid`` (D), NaN at the steps that cannot hold the maximum: every
-    :data:`SCAN_STRIDE`-th step, then the neighbours of those within :data:`SCAN_FILL_FRACTION`
+    :data:`SCAN_STRIDE`-th step, then the steps beside those within :data:`SCAN_FILL_FRACTION`
     of the best (the same argmax as the full scan's, for about half its FFTs)."""
     vals = np.full(grid.size, np.nan)
     taken = np.arange(0, grid.size, SCAN_STRIDE)
@@ -474,32 +475,50 @@ def _best_focus(coeff_key, pupil_mm, wavelength_nm, sce_rho):
     n_scan = _samples_across(c, pupil_mm, wavelength_nm, (grid[0], grid[-1]), SCAN_SAMPLES)
     U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_scan, wavelength_nm)
     vals = _through_focus(U0, axis, total, n_scan, wavelength_nm, grid)
-    # Each basin's best step is evaluated with the zoomed peak (at the sampling its bracket's
-    # steeper end needs); the refinement runs in the highest one.
-    start = None
-    for i in _basins(vals):
-        a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-        m = float(grid[i]) if 0 < i < grid.size - 1 else 0.5 * (a + b)
-        n_fine = _samples_across(c, pupil_mm, wavelength_nm, (a, b), 256)
-        U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_fine, wavelength_nm)
-        with _serial_blas():
-            # the bracket spans a step or two of the depth of focus: the peak's candidates found
-            # once at its best step are each zoomed at every ΔD tried (no FFT per evaluation)
-            found = _brightest(U0 * _phase(m, axis, wavelength_nm), n_fine, 3)
-            peak = _zoomed_peak(U0, found, _phase_vector(m, axis, wavelength_nm))
-        if start is None or peak / total**2 > start[0]:
-            start = (peak / total**2, a, b, m, peak, U0, axis, found)
-    _, a, b, m, peak, U0, axis, found = start
+    basins = _basins(vals)
+    i = basins[0]
+    if len(basins) > 1:
+        # near-equal peaks (the FFT's samples alone can rank them the wrong way round): each
+        # ranked by the zoomed peak on the scan's field where that is as fine as the basin's
+        # bracket needs, else at the sampling its refinement would use, from the candidates of
+        # its scan field (frequencies per pupil sample scale with 1/n)
+        heights = []
+        for k in basins:
+            n_k = _samples_across(c, pupil_mm, wavelength_nm, _bracket(grid, k), 256)
+            if n_k <= n_scan:
+                n_k, F0, ax, tot = n_scan, U0, axis, total
+            else:
+                F0, ax, tot = _pupil_field(coeff_key, pupil_mm, sce_rho, n_k, wavelength_nm)
+            starts, spacing = _brightest(U0 * _phase(grid[k], axis, wavelength_nm), n_scan, 3)
+            r = n_scan / n_k
+            with _serial_blas():
+                h = _zoomed_peak(F0, ([(u * r, v * r) for u, v in starts], spacing * r),
+                                 _phase_vector(grid[k], ax, wavelength_nm))
+            heights.append(h / tot**2)
+        i = basins[int(np.argmax(heights))]
+    a, b = _bracket(grid, i)
+    m = float(grid[i]) if 0 < i < grid.size - 1 else 0.5 * (a + b)
+    # refinement: one field at the sampling the bracket's steeper end needs
+    n_fine = _samples_across(c, pupil_mm, wavelength_nm, (a, b), 256)
+    U0, axis, total = _pupil_field(coeff_key, pupil_mm, sce_rho, n_fine, wavelength_nm)
     with _serial_blas():
+        # the bracket spans a step or two of the depth of focus: the peak's candidates found
+        # once at its best step are each zoomed at every ΔD tried (no FFT per evaluation)
+        found = _brightest(U0 * _phase(m, axis, wavelength_nm), n_fine, 3)
         return _brent(lambda d: _zoomed_peak(U0, found, _phase_vector(d, axis, wavelength_nm)),
-                      a, b, m, peak)
+                      a, b, m)
 
 
-#: Local maxima of the scan within this share of its best are each evaluated with the zoomed
-#: peak, and the refinement runs in the highest: the scan's coarse PSF samples can rank two
-#: near-equal peaks of a strongly aberrated eye the wrong way round (Z₄⁰ = 0.12 µm at 6 mm:
+#: Local maxima of the scan within this share of its best are ranked by the zoomed peak, and the
+#: refinement runs in the highest: the scan's coarse PSF samples alone can rank two near-equal
+#: peaks of a strongly aberrated eye the wrong way round (Z₄⁰ = 0.12 µm at 6 mm:
 #: −0.12 D, Strehl 0.2315, against +0.09 D, 0.2261).
 BASIN_FRACTION = 0.8
+
+
+def _bracket(grid, i):
+    """The scan steps on either side of step ``i`` (D)."""
+    return float(grid[max(i - 1, 0)]), float(grid[min(i + 1, grid.size - 1)])
 
 
 def _basins(vals):
@@ -519,10 +538,10 @@ def _basins(vals):
     return kept
 
 
-def _brent(s, a, b, x, sx=None):
+def _brent(s, a, b, x):
     """Brent's search for the maximum of ``s`` on [a, b] from ``x`` inside it, until the bracket
     is :data:`FOCUS_TOLERANCE_D` wide (Brent 1973, as in Numerical Recipes' ``brent``); returns
-    (where, the maximum). ``sx``: s(x) where the caller has it.
+    where it is.
 
     Parabolic steps through the three best points where they fall well inside the bracket, a
     golden-section step where not: near a smooth peak it needs about half the evaluations of the
@@ -531,7 +550,7 @@ def _brent(s, a, b, x, sx=None):
     tol = FOCUS_TOLERANCE_D / 4.0  # stops when max(x − a, b − x) ≤ 2·tol
     cg = 1.0 - GOLDEN
     v = w = x
-    fx = fv = fw = -(s(x) if sx is None else sx)
+    fx = fv = fw = -s(x)
     d = e = 0.0
     while True:
         xm = 0.5 * (a + b)
