@@ -327,11 +327,8 @@ def _zoomed_peak(U0, found, phase=None):
     idx = np.arange(U0.shape[0])
     e = np.ones(idx.size) if phase is None else phase
     U32 = U0.astype(np.complex64)
-    live = []
-    for u, v in starts:
-        here = abs((np.exp(-2j * np.pi * u * idx) * e).astype(np.complex64) @ U32
-                   @ (np.exp(-2j * np.pi * v * idx) * e).astype(np.complex64)) ** 2
-        live.append([float(here), u, v])
+    # each level's grid holds its centre, so the first level's best is at least the start's value
+    live = [[-math.inf, u, v] for u, v in starts]
     step = spacing
     for level in range(4):
         last = level == 3
@@ -414,16 +411,17 @@ def _scan(U0, axis, total, n, wavelength_nm, defoci):
     """
     pad = sfft.next_fast_len(2 * n)
     out = np.empty(len(defoci))
+    U32 = U0.astype(np.complex64)
     for s in range(0, len(defoci), SCAN_BATCH):
         k = min(SCAN_BATCH, len(defoci) - s)
         batch = np.empty((k, n, n), dtype=np.complex64)
         for i in range(k):
-            e = _phase_vector(defoci[s + i], axis, wavelength_nm)
-            np.multiply(U0 * e[None, :], e[:, None], out=batch[i], casting="same_kind")
+            e = _phase_vector(defoci[s + i], axis, wavelength_nm).astype(np.complex64)
+            np.multiply(U32, e[None, :], out=batch[i])
+            batch[i] *= e[:, None]
         F = _padded_fft2(batch, pad, -1)
-        inten = F.real**2
-        inten += F.imag**2
-        out[s:s + k] = inten.reshape(k, -1).max(axis=1)
+        # the highest |F|, squared: one pass (half the time of forming |F|² first)
+        out[s:s + k] = np.abs(F).reshape(k, -1).max(axis=1).astype(float) ** 2
     return out / total**2
 
 
