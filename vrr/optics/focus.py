@@ -1,4 +1,4 @@
-"""Focus: Strehl ratio, best focus, accommodation and the defocus of each depth.
+"""Focus: Strehl ratio, best focus, accommodation, defocus per depth (long: the best-focus search).
 
 Arrays in, numbers out: the through-focus search that finds an eye's best focus, the amplitude of
 accommodation (Hofstetter), the accommodation a fixating eye reaches, and the one place where depth
