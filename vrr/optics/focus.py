@@ -387,9 +387,9 @@ def best_focus(coefficients_um, *, pupil_mm, wavelength_nm, sce_rho=None):
     of the higher-order RMS) in steps of the depth of focus (λ/14 RMS, Maréchal: a third of the
     aberration-free through-focus peak's half width) or finer than 1/100 of the range, with a
     coarse pupil sampling and the FFT's samples of the PSF (every third step, then the steps
-    beside the best ones); evaluates each local maximum near the best with the zoomed peak at full
-    sampling; then refines the highest one by Brent's search (parabolic and golden-section
-    steps) to 5·10⁻⁴ D with the zoomed peak (the peak's candidates found once, at that step).
+    beside the best ones); ranks the local maxima within 0.8 of the best by the zoomed peak; then
+    refines the highest one by Brent's search (parabolic and golden-section steps) to 5·10⁻⁴ D
+    with the zoomed peak at full sampling (the peak's candidates found once, at that step).
     """
     c = np.ascontiguousarray(coefficients_um, dtype=float)
     return _best_focus(c.tobytes(), float(pupil_mm), float(wavelength_nm), sce_rho)
@@ -437,7 +437,7 @@ SCAN_FILL_FRACTION = 0.8
 def _through_focus(U0, axis, total, n, wavelength_nm, grid):
     """The coarse Strehl over ``grid`` (D), NaN at the steps that cannot hold the maximum: every
     :data:`SCAN_STRIDE`-th step, then the steps beside those within :data:`SCAN_FILL_FRACTION`
-    of the best (the same argmax as the full scan's, for about half its FFTs)."""
+    of the best (the same argmax as the full scan's, for a third to a half of its FFTs)."""
     vals = np.full(grid.size, np.nan)
     taken = np.arange(0, grid.size, SCAN_STRIDE)
     if taken[-1] != grid.size - 1:

@@ -227,8 +227,8 @@ def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0, fract
 
 def _quantile(values, fraction):
     """``np.quantile(values, fraction)`` (its default 'linear' rule, the same number to the bit)
-    from two order statistics: a tenth of its time on the check grid's ~5000 slopes, which every
-    PSF's plan reads (0.6 → 0.06 ms a PSF; a 31-wavelength bank plans ~600 of them)."""
+    from two order statistics, in half its time on the check grid's ~5000 slopes (0.39 → 0.20 ms
+    measured), which every PSF's plan reads: a 31-wavelength bank plans ~600 of them."""
     v = np.asarray(values, dtype=float).ravel()
     pos = fraction * (v.size - 1)
     lo = int(math.floor(pos))
