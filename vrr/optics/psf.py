@@ -161,6 +161,15 @@ def _pupil_field(coeff_key: bytes, pupil_mm, wavelength_nm, dx_mm, sce_rho, ctyp
     """
     h, amp, energy_scale = _pupil_grid(pupil_mm, dx_mm, sce_rho)
     W = _wavefront_on_grid(coeff_key, pupil_mm, dx_mm)
+    if ctype is np.complex64:
+        # Single-precision kernels: the exponential only where the pupil is (a fifth of the box
+        # lies outside the disc), of the phase reduced to [0, 2π) in double and taken in single
+        # (error ≤ 1e-6 of the amplitude; 2.7 → 2.0 ms at 171 samples across).
+        inside = amp > 0
+        phase = np.remainder(W[inside] * (-2.0 * np.pi / (wavelength_nm * 1e-3)), 2.0 * np.pi)
+        field = np.zeros(W.shape, dtype=np.complex64)
+        field[inside] = amp[inside].astype(np.float32) * np.exp(1j * phase.astype(np.float32))
+        return h, field, energy_scale
     field = amp * np.exp((-2j * np.pi / (wavelength_nm * 1e-3)) * W)
     return h, field.astype(ctype, copy=False), energy_scale
 
@@ -213,7 +222,21 @@ def geometric_half_width_mrad(coefficients_um, *, pupil_mm, defocus_d=0.0, fract
     g = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
     if fraction is None:
         return float(g.max())
-    return float(np.quantile(g[:n_area], fraction))
+    return _quantile(g[:n_area], fraction)
+
+
+def _quantile(values, fraction):
+    """``np.quantile(values, fraction)`` (its default 'linear' rule, the same number to the bit)
+    from two order statistics, in half its time on the check grid's ~5000 slopes (0.39 → 0.20 ms
+    measured), which every PSF's plan reads: a 31-wavelength bank plans ~600 of them."""
+    v = np.asarray(values, dtype=float).ravel()
+    pos = fraction * (v.size - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, v.size - 1)
+    part = np.partition(v, (lo, hi))
+    a, b, t = float(part[lo]), float(part[hi]), pos - lo
+    # numpy's _lerp: a + (b − a)·t, taken from b's side where t ≥ 0.5
+    return b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def required_size(coefficients_um, *, pupil_mm, wavelength_nm, pixel_arcmin, defocus_d=0.0,
@@ -283,7 +306,7 @@ def _plan(coefficients_um, pupil_mm, wavelength_nm, pixel_arcmin, size, defocus_
     d = float(defocus_d)
     spot = np.maximum(np.abs(gx + d * x), np.abs(gy + d * y))
     g = float(spot.max()) * 1e-3
-    g_spot = float(np.quantile(spot[:n_area], SPOT_FRACTION)) * 1e-3
+    g_spot = _quantile(spot[:n_area], SPOT_FRACTION) * 1e-3
     field_needed = 2.0 * g_spot + 2.0 * DIFFRACTION_MARGIN * lam_mm / pupil_mm
     if size * a < field_needed * (1 - 1e-9):
         need = required_size(coefficients_um, pupil_mm=pupil_mm, wavelength_nm=wavelength_nm,
@@ -520,12 +543,20 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
     ``field`` is the dense (2h + 1)² pupil function; ``factor`` the 1-D defocus factor
     (:func:`_defocus_factor`) or None; L, q, P from :func:`_plan`.
     """
-    values = field * factor[:, None] if factor is not None else field.astype(ctype)
-    if factor is not None:
-        values *= factor[None, :]
     mp = 2 * h + 1
     workers = -1 if workers is None else workers
     idx = np.arange(size) - size // 2
+    if integrate:
+        # the pupil times its defocus factor written straight into the zero-padded FFT buffer
+        buf = np.zeros((P, P), dtype=ctype)
+        values = buf[:mp, :mp]
+    else:
+        values = np.empty((mp, mp), dtype=ctype)
+    if factor is not None:
+        np.multiply(field, factor[:, None], out=values)
+        values *= factor[None, :]
+    else:
+        values[...] = field
     if not integrate:
         # Period of L pixels: fold the pupil onto L × L (the DFT of a wider grid aliases, exactly):
         # samples that share an index mod L are summed; the origin sample goes to index 0
@@ -544,10 +575,14 @@ def _psf_window(field, h, energy_scale, factor, size, L, q, P, integrate, worker
         # Pruned 2-D FFT, zero-padded to P × P: only the mp pupil rows are transformed along x.
         # The pupil sits at the grid's corner, not centred on index 0 (the ifftshift convention):
         # a circular shift of the pupil only multiplies U by a linear phase, which |U|² drops
-        # (0.48 against 0.78 ms at P = 350 without the wrapped copies).
-        rows = sfft.fft(values, n=P, axis=1, workers=workers)
-        U = sfft.fft(rows, n=P, axis=0, workers=workers, overwrite_x=True)
-        del rows
+        # (0.48 against 0.78 ms at P = 350 without the wrapped copies). Both passes run in the
+        # one buffer, in place: no padded copies (3–14 % of a complex64 PSF at P = 252–420).
+        rows = buf[:mp]
+        done = sfft.fft(rows, axis=1, workers=workers, overwrite_x=True)
+        if not np.shares_memory(done, buf):
+            rows[...] = done  # scipy.fft may return a new array: keep the buffer's copy
+        U = sfft.fft(buf, axis=0, workers=workers, overwrite_x=True)
+        del rows, done, buf, values
         intensity = U.real**2
         intensity += U.imag**2
         del U
