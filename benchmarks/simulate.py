@@ -217,6 +217,9 @@ def whole_process(args):
 
     root = Path(__file__).resolve().parent.parent
     env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    # an installed package has its bytecode (pip writes it): let the first round write it here
+    # too, so no process but the first compiles vrr from source (a shell may forbid it)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     work = Path(tempfile.mkdtemp(prefix="vrr-bench-"))
     env["VRR_CACHE_DIR"] = str(work / "cache")
     py = sys.executable

@@ -69,6 +69,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=7, help="rounds (default 7)")
     args = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # an installed package has its bytecode
     for argv, _ in CASES.values():  # warm the file cache and the bytecode
         run(argv, env)
     times = {name: [] for name in CASES}
