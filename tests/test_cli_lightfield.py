@@ -128,3 +128,52 @@ def test_an_hci_folder_with_a_missing_view_is_one_line(capsys, tmp_path):
     code, _, err = run(capsys, "lightfield", "info", folder)
     assert code == 2 and "views missing: input_Cam000.png, input_Cam001.png, input_Cam002.png " \
                          "and 6 more" in err
+
+
+def _hci(folder, lf):
+    """``lf`` written as an HCI-layout folder: parameters.cfg and linear EXR views."""
+    from vrr.scenes.io import write_image
+
+    folder.mkdir()
+    (folder / "parameters.cfg").write_text(
+        "[intrinsics]\nfocal_length_mm = 50\nsensor_size_mm = 36\n"
+        f"image_resolution_x_px = {lf.width}\nimage_resolution_y_px = {lf.height}\n"
+        f"[extrinsics]\nnum_cams_x = {lf.cols}\nnum_cams_y = {lf.rows}\n"
+        f"baseline_mm = {lf.baseline_mm}\nfocus_distance_m = {lf.focus_distance_m}\n")
+    for r in range(lf.rows):
+        for c in range(lf.cols):
+            write_image(folder / f"input_Cam{r * lf.cols + c:03d}.exr", lf.views[r, c])
+    return folder
+
+
+@pytest.mark.parametrize("argv", [
+    ["lightfield", "refocus", "{lf}", "--focus-m", "1", "--aperture-mm", "20"],
+    ["lightfield", "view", "{lf}", "--position-mm", "0,0"],
+    ["lightfield", "lens", "{lf}", "--lens", "fisheye-10mm", "--focus-m", "3"],
+    ["simulate", "--lightfield", "{lf}", "--pupil-mm", "1", "--focus-m", "2"],
+])
+def test_no_output_replaces_a_view_of_an_hci_folder_even_with_force(capsys, light_field,
+                                                                     tmp_path, argv):
+    """Every file of the folder is an input: writing over one of its views is refused, --force
+    or not, and the view is left as it was."""
+    folder = _hci(tmp_path / "hci", light_field[0])
+    view = folder / "input_Cam004.exr"
+    before = view.read_bytes()
+    code, _, err = run(capsys, *[a.format(lf=folder) for a in argv], "--out", view, "--force")
+    assert code == 2 and "input" in err and err.count("\n") == 1, err
+    assert view.read_bytes() == before
+
+
+def test_depth_is_not_written_over_the_light_fields_own_depth(capsys, tmp_path):
+    """A .npy light field's depth side-car (NAME.depth.npy, or the side-car's depth_file) is an
+    input of `vrr lightfield depth`, --force or not."""
+    wall = plane(texture("brick", shape=(H, W)), depth_m=3.0)
+    lf = vrr.lightfield_from_layers(layered_scene([wall], pixel_pitch_rad=0.01), views=3,
+                                    baseline_mm=20.0, focus_distance_m=2.0)
+    path = vrr.write_npy_lightfield(tmp_path / "wall.npy", lf)
+    own = tmp_path / "wall.depth.npy"
+    assert own.is_file()
+    before = own.read_bytes()
+    code, _, err = run(capsys, "lightfield", "depth", path, "--out", own, "--force")
+    assert code == 2 and "input" in err, err
+    assert own.read_bytes() == before

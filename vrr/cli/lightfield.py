@@ -34,10 +34,9 @@ def _position(text):
 
 
 def _inputs(args):
-    lf = Path(args.lf)
-    found = [lf]
-    if lf.suffix.lower() == ".npy":
-        found.append(lf.with_suffix(".json"))
+    from vrr.lightfield.formats import lightfield_files
+
+    found = lightfield_files(args.lf)
     if getattr(args, "depth", None):
         found.append(Path(args.depth))
     return found

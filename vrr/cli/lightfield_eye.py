@@ -66,7 +66,9 @@ def simulate_lightfield(args) -> int:
     if args.optics != "eye":
         raise VrrInputError("--optics thinlens with --lightfield: a thin lens through a light "
                             "field is `vrr lightfield refocus`; drop --optics")
-    inputs = [p for p in (args.lightfield, args.depth, args.eye) if p]
+    from vrr.lightfield.formats import lightfield_files
+
+    inputs = [*lightfield_files(args.lightfield), *(p for p in (args.depth, args.eye) if p)]
     out = check_output(args.out, force=args.force, inputs=inputs)
     if out.suffix.lower() not in _IMAGE_SUFFIXES:
         raise VrrInputError(f"--out {out}: unknown image type {out.suffix.lower()!r}; use .exr "
@@ -91,10 +93,11 @@ def _cmd_lens(args) -> int:
     from vrr.files import check_output
 
     flags.update(args.lens_parser._option_string_actions)  # messages name --focus-m, not focus_m
-    inputs = [p for p in (args.lightfield, args.lens, args.depth) if p]
+    from vrr.lightfield.formats import lightfield_files
     from vrr.optics.lens import LENSES
 
-    inputs = [p for p in inputs if p not in LENSES]
+    inputs = [*lightfield_files(args.lightfield),
+              *(p for p in (args.lens, args.depth) if p and p not in LENSES)]
     out = check_output(args.out, force=args.force, inputs=inputs)
     if out.suffix.lower() not in _IMAGE_SUFFIXES:
         raise VrrInputError(f"--out {out}: unknown image type {out.suffix.lower()!r}; use .exr "

@@ -305,6 +305,26 @@ def write_npy_lightfield(path, lightfield: LightField, *, force: bool = False, i
     return path
 
 
+def lightfield_files(spec) -> list[Path]:
+    """The files a light field is read from, so that no output is written over one: every file
+    of an HCI folder (its views, ``parameters.cfg``, depth maps), or a ``.npy`` with its side-car
+    and the depth map the side-car names (``depth_file``) or the writer's ``NAME.depth.npy``."""
+    path = Path(spec)
+    if path.is_dir():
+        return sorted(p for p in path.iterdir() if p.is_file())
+    found = [path]
+    if path.suffix.lower() == ".npy":
+        side = _sidecar_path(path)
+        found += [side, path.with_name(path.stem + ".depth.npy")]
+        try:
+            named = json.loads(side.read_text(encoding="utf-8")).get("depth_file")
+        except (OSError, ValueError, UnicodeDecodeError, AttributeError):
+            named = None  # the reader reports a bad side-car itself
+        if isinstance(named, str):
+            found.append(path.parent / named)
+    return found
+
+
 def load_lightfield(spec, *, depth=None) -> LightField:
     """A light field from an HCI-layout folder (:func:`read_hci`) or a ``.npy`` with its
     side-car (:func:`read_npy_lightfield`); ``depth``: the centre view's depth map (metres),
@@ -322,4 +342,4 @@ def load_lightfield(spec, *, depth=None) -> LightField:
 
 
 __all__ = ["read_hci", "read_npy_lightfield", "write_npy_lightfield", "read_pfm",
-           "read_depth_map", "load_lightfield", "SIDECAR_FORMAT", "HCI_KEYS"]
+           "read_depth_map", "load_lightfield", "lightfield_files", "SIDECAR_FORMAT", "HCI_KEYS"]
