@@ -34,3 +34,16 @@ def test_small_tiles_equal_the_untiled_render(tile):
 def test_tile_size_is_checked():
     with pytest.raises(VrrInputError, match="tile_px"):
         simulate(_scene(h=10, w=10), None, pupil_mm=3.0, focus_m=1.0, tile_px=0)
+
+
+def test_tiles_far_smaller_than_their_margin_are_refused_with_the_smallest_useful_tile():
+    """A 1 px tile with a margin of tens of pixels renders the frame thousands of times over
+    (the motorcycle at --tile-px 1 ran for hours): refused at once, naming a tile that works."""
+    s = _scene()
+    eye = Eye.from_file("wavefronts/indiana_60_OD_r01.csv")
+    with pytest.raises(VrrInputError, match=r"`tile_px` 1: .* times over; give a tile of at "
+                                            r"least \d+ px") as err:
+        simulate(s, eye, pupil_mm=4.0, focus_m=1.0, tile_px=1)
+    least = int(str(err.value).split("at least ")[1].split()[0])
+    assert least > 2
+    simulate(_scene(h=40, w=40), eye, pupil_mm=4.0, focus_m=1.0, tile_px=least)  # accepted

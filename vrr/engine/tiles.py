@@ -12,10 +12,15 @@ from vrr.checks import count
 from vrr.engine.blur import crop_kernel
 from vrr.engine.composite import render_slices
 from vrr.engine.slicing import plan_slices
+from vrr.errors import VrrInputError
 
 #: How far, in kernel radii, a rendered pixel can depend on the scene: its own blur, the blur of
 #: the layers that show through a blurred occluder, and the reconstruction behind it.
 TILE_REACH_RADII = 3
+
+#: The most times over that tiles with their margins may render the frame (tiles much smaller
+#: than their margins are refused: they would take hours).
+MAX_TILE_OVERHEAD = 50
 
 
 def render_tiled(rgb, defocus_d, kernel_for, *, tile_px, step_d=0.125, shared_kernel=False,
@@ -46,6 +51,13 @@ def render_tiled(rgb, defocus_d, kernel_for, *, tile_px, step_d=0.125, shared_ke
             radius = max(radius, k.shape[0] // 2)
     margin = TILE_REACH_RADII * radius + 1
     tiles = [(r0, c0) for r0 in range(0, h, tile_px) for c0 in range(0, w, tile_px)]
+    work = sum((min(h, r0 + tile_px + margin) - max(0, r0 - margin))
+               * (min(w, c0 + tile_px + margin) - max(0, c0 - margin)) for r0, c0 in tiles)
+    if work > MAX_TILE_OVERHEAD * h * w:  # tiles far smaller than their margins: hours
+        raise VrrInputError(f"`tile_px` {tile_px}: each tile is rendered with a margin of "
+                            f"{margin} px (this scene's blur), so tiles of {tile_px} px would "
+                            f"render the frame {work / (h * w):.0f} times over; give a tile "
+                            f"of at least {2 * margin} px, or no tiles")
     if explain is not None:
         explain(f"tiles: {len(tiles)} of {tile_px}² px with a margin of {margin} px "
                 f"({TILE_REACH_RADII} × the largest kernel radius, {radius} px)")
