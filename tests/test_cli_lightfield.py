@@ -177,3 +177,19 @@ def test_depth_is_not_written_over_the_light_fields_own_depth(capsys, tmp_path):
     code, _, err = run(capsys, "lightfield", "depth", path, "--out", own, "--force")
     assert code == 2 and "input" in err, err
     assert own.read_bytes() == before
+
+
+def test_the_stop_down_advice_works_when_followed(capsys, tmp_path):
+    """A lens wider than the camera grid is refused with the largest stop that fits, rounded
+    down: giving that stop is accepted (it was rounded up, and refused with the same advice)."""
+    wall = plane(texture("brick", shape=(H, W)), depth_m=3.0)
+    lf = vrr.lightfield_from_layers(layered_scene([wall], pixel_pitch_rad=0.01), views=7,
+                                    baseline_mm=1.0, focus_distance_m=2.0)
+    path = vrr.write_npy_lightfield(tmp_path / "wall.npy", lf)
+    argv = ["lightfield", "lens", path, "--lens", "double-gauss-50mm", "--focus-m", "3",
+            "--out", tmp_path / "l.png"]
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "stop it down to at most" in err
+    stop = err.split("at most ")[1].split()[0]
+    code, _, err = run(capsys, *argv, "--stop-mm", stop)
+    assert code == 0, err

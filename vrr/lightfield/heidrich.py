@@ -106,11 +106,12 @@ class LensCamera:
         pitch = abs(m) * focus * 1000.0 * field.pixel_pitch_rad
         reach = min((field.cols - 1) / 2, (field.rows - 1) / 2) * field.baseline_mm
         if d_ep / 2 > reach * (1 + 1e-9):
+            # the advice rounded down, so that following it works
+            stop = math.floor(_stop_for(lens, 2 * reach) * 100) / 100
             raise VrrInputError(f"lens {lens.name or lens.path}: its entrance pupil is "
-                                f"{d_ep:.3g} mm across, the light field's views span only "
-                                f"±{reach:g} mm; stop it down to at most "
-                                f"{_stop_for(lens, 2 * reach):.3g} mm (--stop-mm) or use a "
-                                "light field with a wider camera grid")
+                                f"{d_ep:.3f} mm across, the light field's views span only "
+                                f"±{reach:g} mm; stop it down to at most {stop:.2f} mm "
+                                "(--stop-mm) or use a light field with a wider camera grid")
         return cls(lens, field, focus, float(z_ep), float(film_z), float(pitch))
 
     def film_points(self, cols, rows) -> np.ndarray:
