@@ -286,7 +286,7 @@ def fourier_figures(n):
     ng = FourierSlice(views)
     prep = time.perf_counter() - t0
     fast = Refocuser(lf, threads=1)
-    opts = {"focus_m": 1.5, "aperture_mm": 1000.0, "aperture": "square"}
+    opts = {"focus_m": 1.5, "aperture_mm": 45.0, "aperture": "square"}  # every view
     t_ng = timed(lambda: ng.refocus(d), 3)
     t_fast = timed(lambda: fast.refocus(**opts), 3)
     t_plain = timed(lambda: shift_and_add(lf, **opts), 1)
@@ -421,7 +421,7 @@ def speed_figures(quick):
           "scipy.ndimage.shift per view (s) | Refocuser vs NumPy strips, vs per-view shift | "
           "max |Refocuser − shift_and_add| |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for a, shape in ((aperture, "disc"), (1000.0, "square"), (aperture, "gaussian")):
+    for a, shape in ((aperture, "disc"), (45.0, "square"), (aperture, "gaussian")):
         inside = int((aperture_views(lf, aperture_mm=a, aperture=shape) > 0).sum())
         opts = {"focus_m": focus, "aperture_mm": a, "aperture": shape}
         fast.threads = 1

@@ -193,3 +193,15 @@ def test_the_stop_down_advice_works_when_followed(capsys, tmp_path):
     stop = err.split("at most ")[1].split()[0]
     code, _, err = run(capsys, *argv, "--stop-mm", stop)
     assert code == 0, err
+
+
+def test_an_aperture_wider_than_the_camera_grid_is_refused(capsys, light_field, tmp_path):
+    """3×3 views 20 mm apart hold rays to ±30 mm (the outer views' cells): a 60 mm aperture is
+    every view, a wider one is not what the light field can show, in the API and the CLI."""
+    lf, path = light_field
+    refocus(lf, focus_m=1.0, aperture_mm=60.0, aperture="square")
+    with pytest.raises(vrr.VrrInputError, match=r"`aperture_mm` 1000: .* at most 60 mm"):
+        refocus(lf, focus_m=1.0, aperture_mm=1000.0)
+    code, _, err = run(capsys, "lightfield", "refocus", path, "--focus-m", 1, "--aperture-mm",
+                       61, "--out", tmp_path / "r.png")
+    assert code == 2 and "--aperture-mm 61" in err and err.count("\n") == 1, err

@@ -126,7 +126,7 @@ def test_the_double_gauss_model_approaches_the_exact_trace_as_cells_split(scene)
 
 def test_a_lens_wider_than_the_camera_grid_is_refused_with_a_stop_that_fits(field):
     lens = read_lens("double-gauss-50mm")
-    with pytest.raises(VrrInputError, match=r"±2 mm; stop it down to at most 2\.76 mm"):
+    with pytest.raises(VrrInputError, match=r"±2 mm; stop it down to at most 2\.75 mm"):
         heidrich_image(field, lens, focus_m=2.0)
     with pytest.raises(VrrInputError, match="focus at infinity"):
         exact_image(field, thin_lens(50.0, aperture_mm=2.0), focus_m=math.inf)

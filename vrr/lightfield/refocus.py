@@ -45,6 +45,14 @@ def _check(lightfield, focus_m, aperture_mm, aperture, *, surface_ok=False):
     check_choice(aperture, "aperture", APERTURES)
     a = check_number(aperture_mm, "aperture_mm", "mm", maximum=MAX_APERTURE_MM,
                      why="no camera lens is a metre across")
+    # each view stands for the cell of the camera plane around it: past the outer cells the
+    # light field holds no rays, and a wider aperture would be the grid's, not the one asked for
+    reach = (min(lightfield.rows, lightfield.cols) - 1) / 2 * lightfield.baseline_mm
+    widest = 2 * reach + lightfield.baseline_mm
+    if a > widest * (1 + 1e-9):
+        raise VrrInputError(f"`aperture_mm` {a:g}: the camera grid's views span only ±{reach:g} mm"
+                            f" (their cells ±{widest / 2:g} mm); give an aperture of at most "
+                            f"{widest:g} mm, or a light field with a wider grid")
     focus = np.asarray(focus_m, dtype=np.float64) if surface_ok else None
     if focus is not None and focus.ndim == 2:
         from vrr.lightfield.field import check_depth_map
