@@ -250,3 +250,28 @@ def test_an_unaligned_array_is_written(tmp_path, suffix):
     if suffix == ".png":  # stored as sRGB levels, read back as they are stored
         want = color.encode(want, "srgb")
     np.testing.assert_allclose(got, want, rtol=0, atol=0 if suffix == ".exr" else 0.5 / 255 + 1e-6)
+
+
+def test_write_image_keeps_infinite_depth_in_a_z_channel_and_refuses_integer_counts(tmp_path):
+    """+inf in an EXR's Z channel is a point infinitely far (a scene's sky): written and read
+    back; NaN there, or inf in colour, is still refused. Integer counts are not linear light:
+    uint8 200 would be written as 200× white, so they are refused with the fix."""
+    import numpy as np
+
+    from vrr.errors import VrrInputError
+    from vrr.scenes.io import read_image, write_image
+
+    px = np.full((4, 5, 4), 0.25, np.float32)
+    px[0, 0, 3] = np.inf
+    out = write_image(tmp_path / "rgbz.exr", px, channel_names=["R", "G", "B", "Z"])
+    back, names, _ = read_image(out)
+    assert names == ["R", "G", "B", "Z"] and np.isinf(back[0, 0, 3]) and back[1, 1, 3] == 0.25
+    px[0, 0, 0] = np.inf
+    with pytest.raises(RuntimeError, match="infinite"):
+        write_image(tmp_path / "bad.exr", px, channel_names=["R", "G", "B", "Z"])
+    px[0, 0, 0], px[0, 1, 3] = 0.25, np.nan
+    with pytest.raises(RuntimeError, match="NaN"):
+        write_image(tmp_path / "bad.exr", px, channel_names=["R", "G", "B", "Z"])
+    with pytest.raises(VrrInputError, match="floating point; got uint8 .* / 255"):
+        write_image(tmp_path / "counts.png", np.full((3, 3, 3), 200, np.uint8))
+    assert not (tmp_path / "bad.exr").exists() and not (tmp_path / "counts.png").exists()

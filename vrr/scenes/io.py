@@ -260,13 +260,28 @@ def _as_hwc(pixels, what: str) -> np.ndarray:
     if arr.ndim == 2:
         arr = arr[:, :, np.newaxis]
     if arr.ndim != 3 or arr.size == 0:
-        raise ValueError(f"{what}: expected a non-empty H×W or H×W×C array; got shape {arr.shape}")
+        raise VrrInputError(f"{what}: expected a non-empty H×W or H×W×C array; got shape "
+                            f"{arr.shape}")
     if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise ValueError(f"{what}: expected real numbers; got dtype {arr.dtype}")
+        raise VrrInputError(f"{what}: expected real numbers; got dtype {arr.dtype}")
+    if np.issubdtype(arr.dtype, np.integer):  # 200 would be 200× white, written as white
+        raise VrrInputError(f"{what}: linear light is floating point; got {arr.dtype} counts. "
+                            "Scale them to [0, 1] (e.g. / 255) and decode them "
+                            "(vrr.color.decode(x, 'srgb')) if they are display values")
     return arr.astype(np.float32, copy=False)
 
 
-def _check_finite(arr: np.ndarray, path, what: str) -> None:
+def _check_finite(arr: np.ndarray, path, what: str, depth=()) -> None:
+    """NaN and ±inf refused, except +inf in the ``depth`` channels (infinitely far)."""
+    if depth:
+        colour = [i for i in range(arr.shape[2]) if i not in depth]
+        z = arr[..., list(depth)]
+        if np.isnan(z).any() or np.isneginf(z).any():
+            raise RuntimeError(f"{path}: refusing to write depth with NaN or −inf (a bug "
+                               "upstream of the writer)")
+        if colour:
+            _check_finite(np.ascontiguousarray(arr[..., colour]), path, what)
+        return
     rows = max(1, BAND_VALUES // max(1, arr[0].size))
     if not all(np.isfinite(arr[r:r + rows]).all() for r in range(0, arr.shape[0], rows)):
         n_nan = int(np.count_nonzero(np.isnan(arr)))
@@ -357,8 +372,10 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
         Output file; its extension picks the format: ``.exr``, ``.png``, ``.tif``/``.tiff``,
         ``.jpg``/``.jpeg``.
     pixels : array_like, shape (H, W) or (H, W, C)
-        Linear light (any finite values; HDR above 1 is kept in EXR). NaN or inf is a bug
-        upstream and raises ``RuntimeError``.
+        Linear light, floating point (any finite values; HDR above 1 is kept in EXR); integer
+        counts are refused (scale and decode them first). NaN or inf is a bug upstream and
+        raises ``RuntimeError``, except +inf in an EXR's ``Z`` channel: a depth infinitely
+        far, as in :func:`write_exr_rgbz`.
     encoding : {'auto', 'linear', 'srgb'}
         How colour values are stored. ``'auto'``: linear for EXR, sRGB for PNG/TIFF/JPEG.
         sRGB values go through :func:`vrr.color.encode`; alpha channels are stored unencoded.
@@ -393,12 +410,13 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
     if half and kind != "exr":
         raise VrrInputError(f"{path}: `half` only applies to EXR output; drop it or write .exr")
     data = _as_hwc(pixels, f"{path}: `pixels`")
-    _check_finite(data, path, "pixels")
     nchannels = data.shape[2]
     names = tuple(channel_names) if channel_names is not None else \
         _default_channel_names(nchannels)
     if len(names) != nchannels:
-        raise ValueError(f"{path}: {len(names)} channel names for {nchannels} channels")
+        raise VrrInputError(f"{path}: {len(names)} channel names for {nchannels} channels")
+    depth = tuple(i for i, n in enumerate(names) if n.rsplit(".", 1)[-1] == "Z")
+    _check_finite(data, path, "pixels", depth=depth if kind == "exr" else ())
     if kind == "jpeg" and nchannels not in (1, 3):
         raise VrrInputError(f"{path}: JPEG holds 1 or 3 channels, not {nchannels}; "
                             "write PNG, TIFF or EXR instead")
