@@ -455,3 +455,14 @@ def test_a_writer_given_its_arguments_swapped_names_the_file_name(tmp_path):
     with pytest.raises(VrrInputError, match="`path` must be a file name.*LightField"):
         vrr.write_npy_lightfield(field, str(tmp_path / "x.npy"))
     assert not list(tmp_path.iterdir())
+
+
+def test_an_eye_file_that_is_no_file_name_is_named():
+    import vrr
+
+    for bad in (None, 3):
+        with pytest.raises(VrrInputError, match="`path` must be a file name"):
+            vrr.Eye.from_file(bad)
+    eye = vrr.Eye.from_file("wavefronts/case_myope_-3D.csv")
+    with pytest.raises(VrrInputError, match="`pupil_mm`"):
+        eye.refraction(pupil_mm=[4.0, 5.0])

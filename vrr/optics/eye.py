@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from vrr.checks import MAX_COEFFICIENT_UM
+from vrr.checks import number as check_number
 from vrr.errors import VrrInputError
 from vrr.optics.chromatic import lca_defocus_d
 from vrr.optics.focus import (
@@ -231,7 +232,7 @@ class Eye:
 
     # ---- descriptions -------------------------------------------------------------------------
     def _coeffs_at(self, pupil_mm):
-        p = self.pupil_mm if pupil_mm is None else pupil_mm
+        p = self.pupil_mm if pupil_mm is None else check_number(pupil_mm, "pupil_mm", "mm")
         if math.isinf(p):
             raise VrrInputError("`pupil_mm` is required for an aberration-free eye")
         return self.at_pupil(p).coefficients_um, p

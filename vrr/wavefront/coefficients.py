@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vrr.checks import path as check_path
 from vrr.errors import VrrInputError
 from vrr.files import atomic_write
 from vrr.wavefront.zernike import n_modes, noll_to_ansi_j, order_of
@@ -201,7 +202,7 @@ def read_coefficients(path, *, eye_index: int | None = None, layout: str = "auto
     if eye_index is not None and (isinstance(eye_index, bool) or not isinstance(
             eye_index, (int, np.integer))):
         raise VrrInputError(f"--eye-index must be a whole number; got {eye_index!r}")
-    path = Path(path)
+    path = check_path(path)
     text = _read_text(path)
     if not text.strip():
         raise VrrInputError(f"{path}: file is empty; expected Zernike coefficients "
