@@ -225,8 +225,20 @@ def _client(scheduler, workers, threads):
             raise VrrInputError(f"--scheduler {scheduler}: cannot reach the scheduler "
                                 f"({_one_line(exc)}); start one with `dask scheduler` "
                                 "(docs/cohort.md)") from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+    # The worker processes start with Ctrl-C ignored (Python keeps an ignored SIGINT ignored):
+    # an interrupt reaches this process alone, which closes the cluster, instead of every
+    # worker printing its own KeyboardInterrupt traceback.
+    import signal
+    import threading
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
@@ -342,6 +354,11 @@ def run_cohort(scene, tasks, *, out, settings, scheduler=None, workers=None, for
                 done += 1
                 if progress:
                     progress(done, total, rec)
+        except KeyboardInterrupt:  # closing the cluster now loses workers: not an error
+            import logging
+
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            raise
         finally:  # interrupted or not, the manifest holds every eye written so far
             manifest.write(now=True)
             client.close()
