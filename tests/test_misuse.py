@@ -466,3 +466,20 @@ def test_an_eye_file_that_is_no_file_name_is_named():
     eye = vrr.Eye.from_file("wavefronts/case_myope_-3D.csv")
     with pytest.raises(VrrInputError, match="`pupil_mm`"):
         eye.refraction(pupil_mm=[4.0, 5.0])
+
+
+def test_a_folder_given_as_a_scene_says_it_is_a_folder(tmp_path, capsys):
+    folder = tmp_path / "scene.png"
+    folder.mkdir()
+    err = refused(capsys, "simulate", "--scene", str(folder), "--pupil-mm", "4",
+                  "--focus-m", "3", "--out", str(tmp_path / "o.png"))
+    assert "is a folder; give an image file" in err
+
+
+def test_a_light_field_prints_its_geometry_not_its_views():
+    import numpy as np
+
+    import vrr
+
+    text = repr(vrr.LightField(np.zeros((3, 3, 4, 5, 3), np.float32), 2.0, 0.01, 2.0))
+    assert text.startswith("LightField(3×3 views of 5×4 px") and len(text) < 200

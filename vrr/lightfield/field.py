@@ -99,6 +99,13 @@ class LightField:
         """Views per row of the grid (along x)."""
         return int(self.views.shape[1])
 
+    def __repr__(self) -> str:  # the geometry, not the views' numbers
+        return (f"LightField({self.rows}×{self.cols} views of {self.width}×{self.height} px, "
+                f"{self.channels} channels, baseline {self.baseline_mm:g} mm, pixel "
+                f"{self.pixel_pitch_rad * 1e3:.4g} mrad, zero disparity at "
+                f"{self.focus_distance_m:g} m, "
+                f"depth {'given' if self.depth_m is not None else 'none'})")
+
     @property
     def height(self) -> int:
         """Pixels per view, vertically."""

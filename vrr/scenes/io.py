@@ -158,12 +158,20 @@ def _open_input(path: Path):
     return inp
 
 
+def existing_file(path, what: str) -> Path:
+    """``path`` as a Path to a file that exists: a folder or a missing file is one line that
+    says which, and what was expected (``what``, e.g. "an image file")."""
+    path = check_path(path)
+    if path.is_dir():
+        raise VrrInputError(f"{path}: is a folder; give {what}")
+    if not path.is_file():
+        raise VrrInputError(f"{path}: no such file; check the path")
+    return path
+
 def image_shape(path) -> tuple[int, int, int]:
     """(height, width, channels) of an image file from its header, without reading its pixels
     (to weigh a scene against a memory budget before it is loaded)."""
-    path = check_path(path)
-    if not path.is_file():
-        raise VrrInputError(f"{path}: no such file; check the path")
+    path = existing_file(path, "an image file")
     inp = _open_input(path)
     try:
         spec = inp.spec()
@@ -202,9 +210,7 @@ def read_image(path, *, integer_counts: bool = False) -> tuple[np.ndarray, list[
     VrrInputError
         The file is missing, unreadable, deep, volumetric or empty.
     """
-    path = check_path(path)
-    if not path.is_file():
-        raise VrrInputError(f"{path}: no such file; check the path")
+    path = existing_file(path, "an image file")
     inp = _open_input(path)
     try:
         spec = inp.spec()
@@ -546,5 +552,5 @@ def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = No
     return atomic_write(path, write, force=force, inputs=inputs)
 
 
-__all__ = ["FOV_ATTRIBUTE", "read_image", "write_image", "write_depth", "write_exr_rgbz",
-           "image_shape"]
+__all__ = ["FOV_ATTRIBUTE", "existing_file", "read_image", "write_image", "write_depth",
+           "write_exr_rgbz", "image_shape"]

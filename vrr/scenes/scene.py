@@ -47,7 +47,7 @@ from scipy import ndimage
 from vrr import color
 from vrr.checks import MAX_COLOUR, MIN_DEPTH_M, count
 from vrr.errors import VrrInputError
-from vrr.scenes.io import FOV_ATTRIBUTE, read_image
+from vrr.scenes.io import FOV_ATTRIBUTE, existing_file, read_image
 
 #: Calibration of scikit-image's down-sampled (500×741) Middlebury 2014 Motorcycle pair, from
 #: ``skimage.data.stereo_motorcycle``'s docstring.
@@ -394,8 +394,7 @@ def _read_scalar_map(path, what: str) -> tuple[np.ndarray, bool, dict]:
     """A one-channel map from ``.npy`` or an image file: (values H×W float32, integer?, attrs)."""
     path = Path(path)
     if path.suffix.lower() == ".npy":
-        if not path.is_file():
-            raise VrrInputError(f"{path}: no such file; check the path")
+        path = existing_file(path, "a .npy depth or disparity map")
         try:
             arr = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
