@@ -378,10 +378,8 @@ def write_image(path, pixels, *, encoding: str = "auto", channel_names=None, hal
         Output file; its extension picks the format: ``.exr``, ``.png``, ``.tif``/``.tiff``,
         ``.jpg``/``.jpeg``.
     pixels : array_like, shape (H, W) or (H, W, C)
-        Linear light, floating point (any finite values; HDR above 1 is kept in EXR); integer
-        counts are refused (scale and decode them first). NaN or inf is a bug upstream and
-        raises ``RuntimeError``, except +inf in an EXR's ``Z`` channel: a depth infinitely
-        far, as in :func:`write_exr_rgbz`.
+        Linear light, floats (finite; HDR above 1 is kept in EXR; integer counts refused). NaN
+        or inf is a bug upstream (``RuntimeError``), but for +inf in an EXR's ``Z`` (far away).
     encoding : {'auto', 'linear', 'srgb'}
         How colour values are stored. ``'auto'``: linear for EXR, sRGB for PNG/TIFF/JPEG.
         sRGB values go through :func:`vrr.color.encode`; alpha channels are stored unencoded.
@@ -467,17 +465,12 @@ def write_depth(path, depth_m, *, force: bool = False, inputs=()) -> Path:
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[..., 0]
     if depth.ndim != 2 or depth.size == 0:
-        raise ValueError(f"{path}: `depth_m` must be a non-empty H×W array; got {depth.shape}")
+        raise VrrInputError(f"{path}: `depth_m` must be a non-empty H×W array; got "
+                            f"{depth.shape}")
     if np.any(np.isnan(depth)) or np.any(depth <= 0):
         raise RuntimeError(f"{path}: refusing to write depth that is NaN or ≤ 0 "
                            f"({int(np.count_nonzero(~(depth > 0)))} values; a bug upstream)")
-    stored = np.ascontiguousarray(depth[..., None])
-    attrs = {"compression": "zip", "oiio:ColorSpace": _COLORSPACE_TAG["linear"]}
-
-    def write(tmp: Path) -> None:
-        _write_oiio(tmp, stored, ("Z",), [oiio.TypeFloat], attrs)
-
-    return atomic_write(path, write, force=force, inputs=inputs)
+    return write_image(path, depth[..., None], channel_names=["Z"], force=force, inputs=inputs)
 
 def write_exr_rgbz(path, rgb, depth_m, *, alpha=None, fov_deg: float | None = None,
                    half: bool = False, force: bool = False, inputs=()) -> Path:
