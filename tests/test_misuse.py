@@ -483,3 +483,31 @@ def test_a_light_field_prints_its_geometry_not_its_views():
 
     text = repr(vrr.LightField(np.zeros((3, 3, 4, 5, 3), np.float32), 2.0, 0.01, 2.0))
     assert text.startswith("LightField(3×3 views of 5×4 px") and len(text) < 200
+
+
+def test_api_requests_that_cannot_be_met_name_the_parameter(tmp_path):
+    """An empty wavelength list, a light field larger than the machine's memory, a side-car
+    whose view count is not its array's: one VrrInputError each, naming what to change."""
+    import json
+
+    import numpy as np
+
+    import vrr
+    from vrr.lightfield.formats import read_npy_lightfield
+    from vrr.scenes.layers import layered_scene, plane, texture
+
+    eye = vrr.Eye.from_file("wavefronts/case_myope_-3D.csv")
+    with pytest.raises(VrrInputError, match="`wavelengths_nm` is empty"):
+        vrr.PsfBank(eye, pupil_mm=4.0, wavelengths_nm=[], pixel_arcmin=1.0)
+    scene = layered_scene([plane(texture("brick", shape=(8, 8)), depth_m=2.0)],
+                          pixel_pitch_rad=0.01)
+    with pytest.raises(VrrInputError, match=r"`views` 10001×10001: .* GiB, more than"):
+        vrr.lightfield_from_layers(scene, views=10001, baseline_mm=1.0, focus_distance_m=2.0)
+    field = vrr.LightField(np.zeros((3, 3, 4, 5, 3), np.float32), 1.0, 0.01, 2.0)
+    path = vrr.write_npy_lightfield(tmp_path / "f.npy", field)
+    side = tmp_path / "f.json"
+    meta = json.loads(side.read_text())
+    assert meta["views"] == [3, 3]
+    side.write_text(json.dumps(dict(meta, views=[7, 7])))
+    with pytest.raises(VrrInputError, match=r"views \[7, 7\], but f.npy holds 3×3 views"):
+        read_npy_lightfield(path)

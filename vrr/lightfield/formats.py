@@ -249,6 +249,10 @@ def read_npy_lightfield(path, *, depth=None) -> LightField:
         pitch = value
     baseline = _json_number(meta["baseline_mm"], side, "baseline_mm")
     focus = _json_number(meta["focus_distance_m"], side, "focus_distance_m", allow_inf=True)
+    grid = list(views.shape[:2]) if views.ndim == 5 else None
+    if "views" in meta and grid is not None and meta["views"] != grid:  # written for information
+        raise VrrInputError(f"{side}: views {meta['views']!r}, but {path.name} holds "
+                            f"{grid[0]}×{grid[1]} views; write the side-car for this array")
     if depth is None and meta.get("depth_file"):
         depth = path.parent / str(meta["depth_file"])
     depth_m = None if depth is None else read_depth_map(depth, views.shape[2:4])

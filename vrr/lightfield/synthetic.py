@@ -11,6 +11,9 @@ what a nearer layer hides in the centre view shows where a view looks past it.
 
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 
 from vrr.checks import count as check_count
@@ -94,7 +97,17 @@ def lightfield_from_layers(scene: LayeredScene, *, views=5, baseline_mm: float,
         raise VrrInputError(f"`views` must be odd per side (a centre view); got {views!r}")
     b = check_number(baseline_mm, "baseline_mm", "mm")
     focus = check_number(focus_distance_m, "focus_distance_m", "metres", allow_inf=True)
-    data = np.empty((rows, cols, scene.height, scene.width, scene.channels), np.float32)
+    shape = (rows, cols, scene.height, scene.width, scene.channels)
+    need = 4 * math.prod(shape)
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not on this system: let NumPy try
+        have = math.inf
+    if need > have:
+        raise VrrInputError(f"`views` {rows}×{cols}: the light field would take "
+                            f"{need / 2**30:.1f} GiB, more than this machine's "
+                            f"{have / 2**30:.1f} GiB; give fewer views or a smaller scene")
+    data = np.empty(shape, np.float32)
     for r in range(rows):
         for c in range(cols):
             data[r, c] = layered_view(scene, x_mm=(c - cols // 2) * b, y_mm=(rows // 2 - r) * b,

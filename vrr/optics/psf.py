@@ -651,6 +651,8 @@ class PsfBank:
         self.pupil_mm = check_number(pupil_mm, "pupil_mm", "mm")
         self.pixel_arcmin = check_number(pixel_arcmin, "pixel_arcmin", "arcmin")
         wl = np.atleast_1d(np.asarray(wavelengths_nm, dtype=float)).ravel()
+        if wl.size == 0:
+            raise VrrInputError("`wavelengths_nm` is empty; give at least one wavelength, nm")
         self.wavelengths_nm = np.array([check_number(w, "wavelengths_nm", "nm") for w in wl])
         if view not in VIEWS:
             raise VrrInputError(f"`view` must be one of {', '.join(map(repr, VIEWS))}; "

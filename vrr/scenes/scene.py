@@ -180,7 +180,8 @@ def check_colour(rgb: np.ndarray, where: str) -> None:
     finite = np.isfinite(rgb)
     if not finite.all():
         raise VrrInputError(f"{where}: {int((~finite).sum())} colour values are NaN or infinite; "
-                            "repair the image (e.g. oiiotool --fixnan black)")
+                            "repair them (oiiotool --fixnan black for an image file, "
+                            "numpy.nan_to_num for an array)")
     if np.any(rgb < 0):
         raise VrrInputError(f"{where}: {int((rgb < 0).sum())} colour values are negative "
                             f"(min {float(rgb.min()):g}); light cannot be negative — clamp "
