@@ -145,3 +145,17 @@ def test_the_command_runs_its_own_local_cluster_and_exits_2_on_failures(tmp_path
     res = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "0 rendered, 1 already done" in res.stderr
+
+
+def test_a_refused_cohort_leaves_no_folders_behind(tmp_path, capsys):
+    """Too many virtual eyes is refused before any is drawn, with its own reason (it was an
+    'out of memory … a smaller image' message), and the output folder the run would have made
+    is not left behind, empty."""
+    from vrr.cli.main import main
+
+    out = tmp_path / "study"
+    code = main(["cohort", "--eyes", "virtual:100000000", "--scene", "demo:motorcycle",
+                 "--pupil-mm", "4", "--focus-m", "3", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "at most 100000 virtual eyes" in err and err.count("\n") == 1, err
+    assert not out.exists()

@@ -80,6 +80,15 @@ class _CohortProgress:
                   f"({record['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
 
+def _remove_empty_folders(folder) -> None:
+    """``folder`` and the folders under it, where empty (deepest first); files are kept."""
+    for sub in sorted((p for p in folder.rglob("*") if p.is_dir()), key=lambda p: -len(p.parts)):
+        if not any(sub.iterdir()):
+            sub.rmdir()
+    if not any(folder.iterdir()):
+        folder.rmdir()
+
+
 def _cmd_cohort(args):
     _check(args)
     from pathlib import Path
@@ -98,16 +107,22 @@ def _cmd_cohort(args):
     scene = load_scene(args.scene, depth=args.depth, depth_scale_m=args.depth_scale_m,
                        disparity=args.disparity, baseline_mm=args.baseline_mm,
                        focal_px=args.focal_px, doffs_px=args.doffs_px, fov_deg=args.fov_deg)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    tasks = eye_tasks(args.eyes, out=out, eye_pupil_mm=args.eye_pupil_mm,
-                      eye_wavelength_nm=args.eye_wavelength_nm, eye_side=args.eye_side,
-                      force=args.force)
-    settings["scene"] = str(args.scene)
-    result = run_cohort(scene, tasks, out=out, settings=settings, scheduler=args.scheduler,
-                        workers=args.workers, force=args.force,
-                        memory_bytes=available_memory_bytes(),
-                        progress=None if args.quiet else _CohortProgress(),
-                        explain=explainer() if args.explain else None)
+    try:
+        tasks = eye_tasks(args.eyes, out=out, eye_pupil_mm=args.eye_pupil_mm,
+                          eye_wavelength_nm=args.eye_wavelength_nm, eye_side=args.eye_side,
+                          force=args.force)
+        settings["scene"] = str(args.scene)
+        result = run_cohort(scene, tasks, out=out, settings=settings,
+                            scheduler=args.scheduler, workers=args.workers, force=args.force,
+                            memory_bytes=available_memory_bytes(),
+                            progress=None if args.quiet else _CohortProgress(),
+                            explain=explainer() if args.explain else None)
+    except BaseException:
+        if created:  # a run refused or stopped before it wrote anything leaves no folders
+            _remove_empty_folders(out)
+        raise
     print(f"vrr cohort: {len(result.records) - result.failed} of {len(result.records)} eyes ok "
           f"({result.rendered} rendered, {result.skipped} already done); {result.manifest}",
           file=sys.stderr)

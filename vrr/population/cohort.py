@@ -57,6 +57,10 @@ class CohortResult:
     manifest: Path | None = None
 
 
+#: The most virtual eyes one cohort draws (``virtual:N``): a million files and renders is no
+#: study one machine finishes, and the draw alone would need tens of GB.
+MAX_VIRTUAL_EYES = 100_000
+
 def eye_tasks(spec, *, out, eye_pupil_mm=None, eye_wavelength_nm=None, eye_side=None,
               force=False) -> list[EyeTask]:
     """The eyes ``spec`` names: ``FILE`` (one eye), ``DIR`` (its eye files, sorted by name) or
@@ -80,6 +84,10 @@ def eye_tasks(spec, *, out, eye_pupil_mm=None, eye_wavelength_nm=None, eye_side=
         except (ValueError, IndexError):
             raise VrrInputError(f"--eyes {spec}: write virtual:N or virtual:N:SEED (N ≥ 1 eyes, "
                                 "SEED ≥ 0)") from None
+        if n > MAX_VIRTUAL_EYES:
+            raise VrrInputError(f"--eyes {spec}: at most {MAX_VIRTUAL_EYES} virtual eyes a "
+                                "cohort (each is a file and a render); split the study into "
+                                "cohorts with different seeds")
         files = write_virtual_eyes(Path(out) / "eyes", n, seed=seed, force=force)
     else:
         path = Path(spec)
