@@ -511,3 +511,11 @@ def test_api_requests_that_cannot_be_met_name_the_parameter(tmp_path):
     side.write_text(json.dumps(dict(meta, views=[7, 7])))
     with pytest.raises(VrrInputError, match=r"views \[7, 7\], but f.npy holds 3×3 views"):
         read_npy_lightfield(path)
+
+
+def test_a_negative_value_after_a_flag_is_shown_how_to_write(tmp_path, capsys):
+    """argparse takes "-1,-1" after --position-mm for a flag: the message says how to write it."""
+    err = refused(capsys, "lightfield", "view", str(tmp_path / "lf.npy"), "--position-mm",
+                  "-1,-1", "--out", str(tmp_path / "v.png"))
+    assert "--position-mm: expected one argument; a negative value is written " \
+           "--position-mm=VALUE (e.g. --position-mm=-1,2)" in err

@@ -21,6 +21,10 @@ class Parser(argparse.ArgumentParser):
     """argparse that reports a usage mistake on one line, exit status 2."""
 
     def error(self, message):
+        if message.endswith("expected one argument"):  # a value that starts with '-'
+            flag = message.split(":")[0].split()[-1]
+            example = "-1,2" if flag == "--position-mm" else "-1"
+            message += f"; a negative value is written {flag}=VALUE (e.g. {flag}={example})"
         raise VrrInputError(f"{self.prog}: {message} (see `{self.prog} --help`)")
 
 
