@@ -601,3 +601,19 @@ def test_berendschot_rho_table():
     assert np.all(np.diff(wavelength) > 0)
     assert np.all((rho > 0.03) & (rho < 0.08))
     assert rho[np.argmin(abs(wavelength - 550))] == pytest.approx(0.046, abs=0.005)
+
+
+def test_a_vrr_eye_file_cut_off_part_way_is_refused(tmp_path):
+    """The writer states `terms:` and ends every line: a copy that stopped after j = 0 (which
+    read as a perfect eye), inside j = 18 (which lost j = 18–35) or inside the last value is
+    refused as cut off; the whole file reads."""
+    whole = Path("wavefronts/case_myope_-3D.csv").read_bytes()
+    assert b"# terms: 36\n" in whole
+    start = whole.index(b"\n0,") + 1  # the first coefficient line
+    j18 = whole.index(b"\n18,") + 5
+    for size in (whole.index(b"\n", start) + 1, j18, len(whole) - 3):
+        cut = _file(tmp_path, f"cut{size}.csv", whole[:size].decode())
+        with pytest.raises(VrrInputError, match=r"(terms: 36, the file holds \d+|has no line "
+                                                r"end): the file looks cut off|it looks cut off"):
+            read_coefficients(cut)
+    assert len(read_coefficients("wavefronts/case_myope_-3D.csv").coefficients_um) == 36

@@ -38,7 +38,7 @@ WAVELENGTH_RANGE_NM = (300.0, 1100.0)
 
 # Header keys with a field of their own; every other ``# key: value`` goes into ``meta``.
 _RECORD_KEYS = ("pupil_mm", "wavelength_nm", "eye", "device", "date", "age_years")
-_FORMAT_KEYS = ("format", "version", "ordering", "units")
+_FORMAT_KEYS = ("format", "version", "ordering", "units", "terms")
 _KNOWN_KEYS = _RECORD_KEYS + _FORMAT_KEYS
 HEADER_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
 _PUPIL_RE = re.compile(r"\bpupil(?:\s+diameter)?\s*(?:[:=]|of)?\s*([0-9]+(?:\.[0-9]*)?)\s*mm\b"
@@ -214,6 +214,9 @@ def read_coefficients(path, *, eye_index: int | None = None, layout: str = "auto
         lines = text.splitlines()
         header = _parse_header(path, lines)
         if header:
+            if "terms" in header and not text.endswith(("\n", "\r")):  # vrr ends every line
+                raise VrrInputError(f"{path}: the last line ({lines[-1].strip()[:30]!r}) has no "
+                                    "line end: the file looks cut off; copy or export it again")
             fields_ = _parse_vrr_csv(path, lines, header)
             kind = "a vrr-eye CSV file"
         else:
@@ -423,6 +426,11 @@ def _parse_vrr_csv(path, lines, header):
     if not values:
         raise VrrInputError(f"{path}: no coefficients after the header; add one value per line "
                             "(see wavefronts/README.md)")
+    terms = raw.get("terms")  # vrr's writer states how many lines follow: a cut file is caught
+    if terms is not None and str(terms).strip() != str(len(values)):
+        raise VrrInputError(f"{_where(path, lines_of.get('terms'))}: the header says terms: "
+                            f"{str(terms).strip()}, the file holds {len(values)}: it looks cut "
+                            "off; copy or export it again")
     if ordering == "noll":
         coeffs = noll_vector_to_ansi(values)
     else:
@@ -604,6 +612,7 @@ def _header_items(record):
     """(key, value) pairs a writer stores, in a fixed order, values as strings or numbers."""
     items = [("format", FORMAT), ("version", VERSION), ("pupil_mm", record.pupil_mm),
              ("wavelength_nm", record.wavelength_nm), ("ordering", "ansi"), ("units", "um"),
+             ("terms", len(record.coefficients_um)),
              ("eye", record.side), ("device", record.device), ("date", record.date),
              ("age_years", record.age_years)]
     for key in sorted(record.meta):
