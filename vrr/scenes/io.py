@@ -159,8 +159,7 @@ def _open_input(path: Path):
 
 
 def existing_file(path, what: str) -> Path:
-    """``path`` as a Path to a file that exists: a folder or a missing file is one line that
-    says which, and what was expected (``what``, e.g. "an image file")."""
+    """``path`` as a Path to a file that exists; a folder or a missing file is one line."""
     path = check_path(path)
     if path.is_dir():
         raise VrrInputError(f"{path}: is a folder; give {what}")
@@ -278,20 +277,22 @@ def _as_hwc(pixels, what: str) -> np.ndarray:
 
 
 def _check_finite(arr: np.ndarray, path, what: str, depth=()) -> None:
-    """NaN and ±inf refused, except +inf in the ``depth`` channels (infinitely far)."""
-    if depth:
-        colour = [i for i in range(arr.shape[2]) if i not in depth]
-        z = arr[..., list(depth)]
-        if np.isnan(z).any() or np.isneginf(z).any():
-            raise RuntimeError(f"{path}: refusing to write depth with NaN or −inf (a bug "
-                               "upstream of the writer)")
-        if colour:
-            _check_finite(np.ascontiguousarray(arr[..., colour]), path, what)
-        return
+    """NaN and ±inf refused, band by band; +inf allowed in the ``depth`` channels (far away)."""
+    depth = list(depth)
     rows = max(1, BAND_VALUES // max(1, arr[0].size))
-    if not all(np.isfinite(arr[r:r + rows]).all() for r in range(0, arr.shape[0], rows)):
-        n_nan = int(np.count_nonzero(np.isnan(arr)))
-        n_inf = int(np.count_nonzero(np.isinf(arr)))
+    for r in range(0, arr.shape[0], rows):
+        band = arr[r:r + rows]
+        bad = ~np.isfinite(band)
+        if depth:
+            z = band[..., depth]
+            bad[..., depth] = np.isnan(z) | np.isneginf(z)
+        if not bad.any():
+            continue
+        if depth and bad[..., depth].any():
+            raise RuntimeError(f"{path}: refusing to write depth with NaN or −inf (a bug upstream)")
+        colour = arr[..., [i for i in range(arr.shape[2]) if i not in depth]]
+        n_nan = int(np.count_nonzero(np.isnan(colour)))
+        n_inf = int(np.count_nonzero(np.isinf(colour)))
         raise RuntimeError(f"{path}: refusing to write {what} with {n_nan} NaN and {n_inf} "
                            "infinite values (a bug upstream of the writer)")
 
